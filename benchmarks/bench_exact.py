@@ -6,6 +6,8 @@
   matrix) against the number of cells N for 40, 60, 100, 140 cells per axis,
   with the fitted exponent of t ~ N^p (N log N gives p ~ 1.1; N^2 would be 2);
 * a batch of 1000 cases at 40x40 (--quick: 50): cases per second;
+* on CUDA, a batch of 512 cases at 100x100 (--quick: 64): cases per second
+  (benchmarks/profile_exact.py splits that time by kernel);
 * baseline: the same solver with its preconditioner march in vectorised numpy
   (backend="numpy") in the same process.
 
@@ -118,7 +120,7 @@ def main():
         from railwear._warp import is_cuda
 
         if is_cuda(args.device):
-            nb2 = 32 if args.quick else 256
+            nb2 = 64 if args.quick else 512
             print(f"\nbatch of {nb2} cases at 100x100 on {args.device}")
             a = 6e-3 * np.sqrt(rng.uniform(0.5, 2.0, nb2))
             P = hertz_patch(a, 36e-6 / a, np.full(nb2, 8e4), nx=100, ny=100)
@@ -129,8 +131,10 @@ def main():
             tb = time.perf_counter() - t0
             i = s.info
             print(f"  {tb:.2f} s = {nb2 / tb:.1f} cases/s; Newton mean {i['newton_iterations'].mean():.1f}, "
-                  f"GMRES mean {i['gmres_iterations'].mean():.0f}, max residual {i['residual'].max():.1e}")
+                  f"GMRES mean {i['gmres_iterations'].mean():.0f}, products on the critical path "
+                  f"{int(i['products'][0])}, max residual {i['residual'].max():.1e}")
             out["batch100"] = dict(n=nb2, t=tb, cases_per_s=nb2 / tb, max_residual=float(i["residual"].max()),
+                                   products=int(i["products"][0]),
                                    newton_mean=float(i["newton_iterations"].mean()),
                                    gmres_mean=float(i["gmres_iterations"].mean()))
     print(json.dumps(out))

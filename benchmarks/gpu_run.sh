@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
 # The GPU-machine run of the CUDA tests and benchmarks (issue: the CUDA path).
 # Usage on the device machine, after railwear and warp are importable:
-#   OUT=<folder> bash benchmarks/gpu_run.sh
+#   OUT=<folder> COMMIT=<hash> bash benchmarks/gpu_run.sh [GROUP ...]
+# Groups (default: all, in this order):
+#   solver  CUDA tests, exact-solver profile (per-kernel GPU time), Nsight Compute
+#           speed-of-light sample of the product and GMRES kernels, bench_exact
+#   stages  bench_geometry, bench_patch, bench_dynamics and the default study
+#           (5,000 km), each on cuda:0 and on the host CPU in the same call
 # Each step has its own time limit and log under $OUT; later steps run even
 # when an earlier one fails or times out.
 set -u
@@ -13,13 +18,27 @@ step() {  # step NAME SECONDS CMD...
   echo "=== $name ($(date -u +%H:%M:%S))" | tee -a "$OUT/summary.log"
   timeout "$lim" "$@" > "$OUT/$name.log" 2>&1
   echo "=== $name rc=$? ($(date -u +%H:%M:%S))" | tee -a "$OUT/summary.log"
-  tail -3 "$OUT/$name.log" | tee -a "$OUT/summary.log"
+  tail -4 "$OUT/$name.log" | cut -c1-400 | tee -a "$OUT/summary.log"
 }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > "$OUT/gpu.txt" 2>&1
-step tests 120 python3 -m pytest -q -p no:cacheprovider tests/test_cuda.py tests/test_fastsim.py \
-  tests/test_wear_power.py tests/test_geometry.py::test_cuda_matches_numpy \
-  tests/test_exact.py::test_device_backend_matches_host
-step bench_geometry 60 python3 benchmarks/bench_geometry.py --device cuda:0 --numpy-stride 50
-step bench_patch 60 python3 benchmarks/bench_patch.py --device cuda:0
-step bench_exact 90 python3 benchmarks/bench_exact.py --quick --device cuda:0
-step bench_sweep 90 python3 benchmarks/bench_sweep.py --quick --devices cuda:0 --workers 2
+solver() {
+  step tests 240 python3 -m pytest -q -p no:cacheprovider tests/test_cuda.py tests/test_fastsim.py \
+    tests/test_wear_power.py tests/test_geometry.py tests/test_exact.py
+  step profile_exact 200 python3 benchmarks/profile_exact.py --device cuda:0 --batches 64,256,512 --rows 1,2
+  step ncu 150 ncu --section SpeedOfLight --launch-skip 176 --launch-count 60 \
+    python3 benchmarks/profile_exact.py --device cuda:0 --batches 256 --no-timing --no-warmup
+  step bench_exact 200 python3 benchmarks/bench_exact.py --device cuda:0
+}
+stages() {
+  step bench_geometry 90 python3 benchmarks/bench_geometry.py --device cuda:0 --numpy-stride 50
+  step bench_patch 90 python3 benchmarks/bench_patch.py --device cuda:0
+  step dynamics_cuda 90 python3 benchmarks/bench_dynamics.py --device cuda:0
+  step dynamics_cpu 90 python3 benchmarks/bench_dynamics.py --device cpu
+  step study_cuda 150 python3 benchmarks/bench_study.py --distance 5000 --skip-synthetic --no-progress \
+    --device cuda:0 --out /tmp/study_cuda
+  step study_cpu 150 python3 benchmarks/bench_study.py --distance 5000 --skip-synthetic --no-progress \
+    --device cpu --out /tmp/study_cpu
+}
+{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv; echo "commit ${COMMIT:-unknown}"; } \
+  >> "$OUT/summary.log" 2>&1
+groups=${*:-solver stages}
+for g in $groups; do $g; done

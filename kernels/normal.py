@@ -4,12 +4,15 @@
   from the leading edge (ix = nx-1) to the trailing edge, inverting the
   strip-bidiagonal near field of the semi-smooth Newton Jacobian (the GMRES
   preconditioner), with each element's 2x2 stick/slip block solved exactly.
-* device path: ``make_row_fft`` (tile FFTs of rows), ``pad_complex``,
-  ``transpose_c``, ``spectral_product``, ``extract_rolling`` (the DC-FFT
-  product of the rolling operator), ``ssn_residual``, ``strip_norms``,
-  ``jacobian_elements`` (Newton residual and Jacobian products), and batched
-  vector kernels for GMRES (``multi_dot``, ``multi_axpy``, ``scale_rows``,
-  ``axpy_rows``, ``select_rows``).
+* device path: ``influence_pad`` and ``spectra_quarter`` (the kernels' real
+  spectra, built on the device), ``make_row_fft`` (tile FFTs of rows),
+  ``pack_tractions``, ``transpose_tiles``, ``spectral_quarter``,
+  ``copy_wrap_row`` (the DC-FFT product of the rolling operator, both traction
+  components in one complex transform), ``ssn_residual``, ``strip_norms``,
+  ``jacobian_elements`` (Newton residual and Jacobian products, reading the
+  product's field rows), and batched vector kernels for GMRES (``multi_dot``,
+  ``multi_axpy``, ``scale_rows``, ``normalize_rows``, ``axpy_rows``,
+  ``select_rows``).
 """
 
 import warp as wp
@@ -79,91 +82,234 @@ def precond_march(
 # device path (CUDA): DC-FFT products with tile FFTs, batched Newton-GMRES helpers
 # ---------------------------------------------------------------------------
 def make_row_fft(n_fft: int, rows: int):
-    """Kernel transforming ``rows`` rows of length ``n_fft`` (a power of two) per
-    block in place: forward when ``inverse == 0``, unnormalised inverse else.
-    Launch with ``wp.launch_tiled(k, dim=[R // rows], inputs=[a, inverse], block_dim=...)``."""
+    """Kernel transforming ``rows`` rows of length ``n_fft`` per block from ``src``
+    into ``dst`` (the same array for in place): forward when ``inverse == 0``,
+    unnormalised inverse else. Launch with
+    ``wp.launch_tiled(k, dim=[ceil(R / rows)], inputs=[src, dst, inverse], block_dim=...)``."""
 
     @wp.kernel(enable_backward=False, module="unique")
-    def row_fft(a: wp.array2d(dtype=wp.vec2d), inverse: int):
+    def row_fft(src: wp.array2d(dtype=wp.vec2d), dst: wp.array2d(dtype=wp.vec2d), inverse: int):
         i = wp.tid()
-        t = wp.tile_load(a, shape=(rows, n_fft), offset=(i * rows, 0))
+        t = wp.tile_load(src, shape=(rows, n_fft), offset=(i * rows, 0))
         if inverse == 0:
             wp.tile_fft(t)
         else:
             wp.tile_ifft(t)
-        wp.tile_store(a, t, offset=(i * rows, 0))
+        wp.tile_store(dst, t, offset=(i * rows, 0))
 
     return row_fft
 
 
-@wp.kernel
-def pad_complex(
-    v: wp.array4d(dtype=wp.float64),
-    inside: wp.array3d(dtype=wp.int32),
-    cx: wp.array3d(dtype=wp.vec2d),
-    cy: wp.array3d(dtype=wp.vec2d),
-):
-    """Zero-padded complex copies of the two traction components (masked by inside)."""
-    k, i, j = wp.tid()
-    nx = v.shape[2]
-    ny = v.shape[3]
-    ax = wp.float64(0.0)
-    ay = wp.float64(0.0)
-    if i < nx and j < ny:
-        if inside[k, i, j] != 0:
-            ax = v[k, 0, i, j]
-            ay = v[k, 1, i, j]
-    cx[k, i, j] = wp.vec2d(ax, wp.float64(0.0))
-    cy[k, i, j] = wp.vec2d(ay, wp.float64(0.0))
-
-
-@wp.kernel
-def transpose_c(a: wp.array3d(dtype=wp.vec2d), b: wp.array3d(dtype=wp.vec2d)):
-    """b[k, j, i] = a[k, i, j]."""
-    k, i, j = wp.tid()
-    b[k, j, i] = a[k, i, j]
+TT = wp.constant(32)     # edge of the square tiles of the transposes
 
 
 @wp.func
-def _cmul(a: wp.vec2d, b: wp.vec2d):
-    return wp.vec2d(a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
+def _asinh(z: wp.float64):
+    """asinh(z) to full float64 accuracy (series near 0, logarithm elsewhere)."""
+    az = wp.abs(z)
+    r = wp.float64(0.0)
+    if az < wp.float64(1.0e-2):
+        z2 = az * az
+        r = az * (wp.float64(1.0) + z2 * (wp.float64(-1.0 / 6.0) + z2 * (wp.float64(3.0 / 40.0)
+                  + z2 * (wp.float64(-15.0 / 336.0) + z2 * wp.float64(105.0 / 3456.0)))))
+    else:
+        r = wp.log(az + wp.sqrt(az * az + wp.float64(1.0)))
+    if z < wp.float64(0.0):
+        r = -r
+    return r
+
+
+@wp.func
+def _xasinh(a: wp.float64, b: wp.float64):
+    """a asinh(b/|a|), 0 at a = 0 (the corner primitives of the element integrals)."""
+    r = wp.float64(0.0)
+    if a != wp.float64(0.0):
+        r = a * _asinh(b / wp.abs(a))
+    return r
 
 
 @wp.kernel
-def spectral_product(
-    kxx: wp.array3d(dtype=wp.vec2d),
-    kyy: wp.array3d(dtype=wp.vec2d),
-    kxy: wp.array3d(dtype=wp.vec2d),
-    fx: wp.array3d(dtype=wp.vec2d),
-    fy: wp.array3d(dtype=wp.vec2d),
+def influence_pad(
+    dx: wp.array(dtype=wp.float64),
+    dy: wp.array(dtype=wp.float64),
+    G: wp.array(dtype=wp.float64),
+    nu: wp.array(dtype=wp.float64),
+    nx: int,
+    ny: int,
+    kab: wp.array3d(dtype=wp.vec2d),
+    kc: wp.array3d(dtype=wp.vec2d),
 ):
-    """(fx, fy) <- (Kxx fx + Kxy fy, Kxy fx + Kyy fy) in the spectral domain."""
+    """The tangential influence kernels on the zero-padded (n, Px, Py) grid of the
+    DC-FFT (offsets -nx..nx along x, -(ny-1)..ny-1 along y, wrapped): kab = (Kxx,
+    Kyy), kc = (Kxy, 0) [m/Pa]. Closed forms as in railwear.contact.influence."""
     k, i, j = wp.tid()
-    a = fx[k, i, j]
-    b = fy[k, i, j]
-    c = kxy[k, i, j]
-    fx[k, i, j] = _cmul(kxx[k, i, j], a) + _cmul(c, b)
-    fy[k, i, j] = _cmul(c, a) + _cmul(kyy[k, i, j], b)
+    px = kab.shape[1]
+    py = kab.shape[2]
+    mx = i
+    if i > nx:
+        mx = i - px
+    my = j
+    if j > ny - 1:
+        my = j - py
+    kxx = wp.float64(0.0)
+    kyy = wp.float64(0.0)
+    kxy = wp.float64(0.0)
+    if mx >= -nx and my >= -(ny - 1):
+        hx = wp.float64(0.5) * dx[k]
+        hy = wp.float64(0.5) * dy[k]
+        x = wp.float64(mx) * dx[k]
+        y = wp.float64(my) * dy[k]
+        i1 = wp.float64(0.0)
+        ixx = wp.float64(0.0)
+        iyy = wp.float64(0.0)
+        ixy = wp.float64(0.0)
+        for cx in range(2):
+            sx = wp.float64(1.0 - 2.0 * float(cx))
+            X = x + sx * hx
+            for cy in range(2):
+                sy = wp.float64(1.0 - 2.0 * float(cy))
+                Y = y + sy * hy
+                sg = sx * sy
+                fyy = _xasinh(X, Y)
+                fxx = _xasinh(Y, X)
+                i1 = i1 + sg * (fxx + fyy)
+                ixx = ixx + sg * fxx
+                iyy = iyy + sg * fyy
+                ixy = ixy - sg * wp.sqrt(X * X + Y * Y)
+        f = wp.float64(1.0) / (wp.float64(3.141592653589793) * G[k])
+        n = nu[k]
+        kxx = f * ((wp.float64(1.0) - n) * i1 + n * ixx)
+        kyy = f * ((wp.float64(1.0) - n) * i1 + n * iyy)
+        kxy = f * n * ixy
+    kab[k, i, j] = wp.vec2d(kxx, kyy)
+    kc[k, i, j] = wp.vec2d(kxy, wp.float64(0.0))
 
 
 @wp.kernel
-def extract_rolling(
-    cx: wp.array3d(dtype=wp.vec2d),
-    cy: wp.array3d(dtype=wp.vec2d),
-    scale: wp.array(dtype=wp.float64),
-    out: wp.array4d(dtype=wp.float64),
+def spectra_quarter(
+    sab: wp.array3d(dtype=wp.vec2d),
+    sc: wp.array3d(dtype=wp.vec2d),
+    scale: wp.float64,
+    kxx: wp.array3d(dtype=wp.float64),
+    kyy: wp.array3d(dtype=wp.float64),
+    kxy: wp.array3d(dtype=wp.float64),
 ):
-    """out = (u_I - u_I')/dq from the inverse transforms (scale = 1/(Px Py dq))."""
+    """One quarter (0..Py/2, 0..Px/2) of the real spectra of Kxx, Kyy (even in both
+    axes) and Kxy (odd in both) from the transposed (n, Py, Px) transforms of
+    influence_pad's arrays, times ``scale`` (the inverse transform's 1/(Px Py)).
+    Kxy is exactly zero on the lines where a frequency is its own mirror."""
+    k, a, b = wp.tid()
+    py = sab.shape[1]
+    px = sab.shape[2]
+    s = sab[k, a, b]
+    kxx[k, a, b] = s[0] * scale
+    kyy[k, a, b] = s[1] * scale
+    c = sc[k, a, b][0] * scale
+    if a == 0 or 2 * a == py or b == 0 or 2 * b == px:
+        c = wp.float64(0.0)
+    kxy[k, a, b] = c
+
+
+@wp.kernel
+def pack_tractions(
+    v: wp.array4d(dtype=wp.float64),
+    inside: wp.array3d(dtype=wp.int32),
+    c: wp.array3d(dtype=wp.vec2d),
+):
+    """c (n, nx, Py) = (v_x + i v_y) masked by inside, zero for y indices >= ny:
+    both real traction components in one complex transform."""
     k, i, j = wp.tid()
-    f = scale[k]
-    out[k, 0, i, j] = (cx[k, i, j][0] - cx[k, i + 1, j][0]) * f
-    out[k, 1, i, j] = (cy[k, i, j][0] - cy[k, i + 1, j][0]) * f
+    ny = v.shape[3]
+    ax = wp.float64(0.0)
+    ay = wp.float64(0.0)
+    if j < ny:
+        if inside[k, i, j] != 0:
+            ax = v[k, 0, i, j]
+            ay = v[k, 1, i, j]
+    c[k, i, j] = wp.vec2d(ax, ay)
+
+
+@wp.kernel
+def transpose_tiles(a: wp.array3d(dtype=wp.vec2d), b: wp.array3d(dtype=wp.vec2d), shift: int):
+    """b[k, q + shift, p] = a[k, p, q] on TT x TT tiles (tile (k, bp, bq) covers
+    p in bp*TT.., q in bq*TT..); parts outside a read as zero, outside b are dropped."""
+    k, bp, bq = wp.tid()
+    t = wp.tile_load(a[k], shape=(TT, TT), offset=(bp * TT, bq * TT))
+    wp.tile_store(b[k], wp.tile_transpose(t), offset=(bq * TT + shift, bp * TT))
+
+
+@wp.kernel
+def copy_wrap_row(u: wp.array3d(dtype=wp.vec2d), cb: wp.array3d(dtype=wp.vec2d)):
+    """cb[k, 0, j] = u[k, j, Px-1]: the field row x index -1 of the extended output."""
+    k, j = wp.tid()
+    cb[k, 0, j] = u[k, j, u.shape[2] - 1]
+
+
+@wp.func
+def _conj(a: wp.vec2d):
+    return wp.vec2d(a[0], -a[1])
+
+
+@wp.kernel
+def spectral_quarter(
+    kxx: wp.array3d(dtype=wp.float64),
+    kyy: wp.array3d(dtype=wp.float64),
+    kxy: wp.array3d(dtype=wp.float64),
+    s: wp.array3d(dtype=wp.vec2d),
+    u: wp.array3d(dtype=wp.vec2d),
+):
+    """u = Ux + i Uy from s = FFT(p_x + i p_y) on the transposed (n, Py, Px) grid:
+    P_x = (S(f) + conj S(-f))/2, P_y = (S(f) - conj S(-f))/(2i), U = K P. One thread
+    per quarter frequency (a, b) handles the four mirror points (+-a, +-b), reading
+    each kernel value once (Kxx, Kyy even, Kxy odd in both frequencies)."""
+    k, a, b = wp.tid()
+    py = s.shape[1]
+    px = s.shape[2]
+    a1 = (py - a) % py
+    b1 = (px - b) % px
+    cxx = kxx[k, a, b]
+    cyy = kyy[k, a, b]
+    cxy0 = kxy[k, a, b]
+    half = wp.float64(0.5)
+    for qa in range(2):
+        ia = a
+        ma = a1
+        sa = wp.float64(1.0)
+        if qa == 1:
+            ia = a1
+            ma = a
+            sa = wp.float64(-1.0)
+        for qb in range(2):
+            ib = b
+            mb = b1
+            sb = wp.float64(1.0)
+            if qb == 1:
+                ib = b1
+                mb = b
+                sb = wp.float64(-1.0)
+            c = s[k, ia, ib]
+            cm = _conj(s[k, ma, mb])
+            X = (c + cm) * half
+            d = (c - cm) * half
+            Y = wp.vec2d(d[1], -d[0])
+            cxy = sa * sb * cxy0
+            ux = X * cxx + Y * cxy
+            uy = X * cxy + Y * cyy
+            u[k, ia, ib] = wp.vec2d(ux[0] - uy[1], ux[1] + uy[0])
+
+
+@wp.func
+def _rolling_b(cb: wp.array3d(dtype=wp.vec2d), inv_dx: wp.array(dtype=wp.float64), k: int, i: int, j: int):
+    """B v at element (i, j): (u_I - u_I')/dq from the extended field rows (row 1+i = x index i)."""
+    d = (cb[k, i + 1, j] - cb[k, i + 2, j]) * inv_dx[k]
+    return d
 
 
 @wp.kernel
 def ssn_residual(
     p: wp.array4d(dtype=wp.float64),
-    bp: wp.array4d(dtype=wp.float64),
+    cb: wp.array3d(dtype=wp.vec2d),
+    inv_dx: wp.array(dtype=wp.float64),
     wx: wp.array3d(dtype=wp.float64),
     wy: wp.array3d(dtype=wp.float64),
     g: wp.array3d(dtype=wp.float64),
@@ -175,7 +321,8 @@ def ssn_residual(
     ey: wp.array3d(dtype=wp.float64),
     kappa: wp.array3d(dtype=wp.float64),
 ):
-    """F = p - Proj(p - r s), s = w + B p; state 0 outside, 1 stick, 2 slip."""
+    """F = p - Proj(p - r s), s = w + B p (B p from the product's field rows cb);
+    state 0 outside, 1 stick, 2 slip."""
     k, i, j = wp.tid()
     px = p[k, 0, i, j]
     py = p[k, 1, i, j]
@@ -187,8 +334,9 @@ def ssn_residual(
     ka = wp.float64(0.0)
     if inside[k, i, j] != 0:
         r = rr[k, i, j]
-        zx = px - r * (wx[k, i, j] + bp[k, 0, i, j])
-        zy = py - r * (wy[k, i, j] + bp[k, 1, i, j])
+        bp = _rolling_b(cb, inv_dx, k, i, j)
+        zx = px - r * (wx[k, i, j] + bp[0])
+        zy = py - r * (wy[k, i, j] + bp[1])
         zn = wp.sqrt(zx * zx + zy * zy)
         gi = g[k, i, j]
         if zn > wp.float64(0.0):
@@ -232,7 +380,8 @@ def strip_norms(f: wp.array4d(dtype=wp.float64), sumsq: wp.array(dtype=wp.float6
 @wp.kernel
 def jacobian_elements(
     v: wp.array4d(dtype=wp.float64),
-    bv: wp.array4d(dtype=wp.float64),
+    cb: wp.array3d(dtype=wp.vec2d),
+    inv_dx: wp.array(dtype=wp.float64),
     state: wp.array3d(dtype=wp.int32),
     ex: wp.array3d(dtype=wp.float64),
     ey: wp.array3d(dtype=wp.float64),
@@ -240,7 +389,7 @@ def jacobian_elements(
     rr: wp.array3d(dtype=wp.float64),
     out: wp.array4d(dtype=wp.float64),
 ):
-    """J v: stick r B v; slip v - kappa P (v - r B v); outside v."""
+    """J v: stick r B v; slip v - kappa P (v - r B v); outside v (B v from cb)."""
     k, i, j = wp.tid()
     vx = v[k, 0, i, j]
     vy = v[k, 1, i, j]
@@ -249,11 +398,13 @@ def jacobian_elements(
     ox = vx
     oy = vy
     if st == 1:
-        ox = r * bv[k, 0, i, j]
-        oy = r * bv[k, 1, i, j]
+        bv = _rolling_b(cb, inv_dx, k, i, j)
+        ox = r * bv[0]
+        oy = r * bv[1]
     elif st == 2:
-        tx = vx - r * bv[k, 0, i, j]
-        ty = vy - r * bv[k, 1, i, j]
+        bv = _rolling_b(cb, inv_dx, k, i, j)
+        tx = vx - r * bv[0]
+        ty = vy - r * bv[1]
         e0 = ex[k, i, j]
         e1 = ey[k, i, j]
         d = e0 * tx + e1 * ty
@@ -265,17 +416,19 @@ def jacobian_elements(
 
 
 @wp.kernel
-def multi_dot(V: wp.array3d(dtype=wp.float64), w: wp.array2d(dtype=wp.float64), nv: int, seg: int,
+def multi_dot(V: wp.array3d(dtype=wp.float64), w: wp.array2d(dtype=wp.float64), col: int, S: int,
               h: wp.array2d(dtype=wp.float64)):
-    """h[k, q] += sum over one segment of V[q, k, :] * w[k, :], q < nv (thread: k, segment, q)."""
-    k, s, q = wp.tid()
-    if q < nv:
-        L = w.shape[1]
-        a = wp.float64(0.0)
-        l0 = s * seg
-        for l in range(l0, wp.min(l0 + seg, L)):
-            a = a + V[q, k, l] * w[k, l]
-        wp.atomic_add(h, k, q, a)
+    """h[k, col + q] += partial sums of V[q, k, :] . w[k, :]; launch dim (n, nv, S):
+    thread (k, q, s) sums the elements l = s, s + S, ... (neighbouring threads read
+    neighbouring elements)."""
+    k, q, s = wp.tid()
+    L = w.shape[1]
+    a = wp.float64(0.0)
+    l = s
+    while l < L:
+        a = a + V[q, k, l] * w[k, l]
+        l = l + S
+    wp.atomic_add(h, k, col + q, a)
 
 
 @wp.kernel
@@ -293,6 +446,18 @@ def multi_axpy(V: wp.array3d(dtype=wp.float64), h: wp.array2d(dtype=wp.float64),
 def scale_rows(a: wp.array2d(dtype=wp.float64), f: wp.array(dtype=wp.float64), out: wp.array2d(dtype=wp.float64)):
     k, l = wp.tid()
     out[k, l] = a[k, l] * f[k]
+
+
+@wp.kernel
+def normalize_rows(a: wp.array2d(dtype=wp.float64), sumsq: wp.array2d(dtype=wp.float64), col: int,
+                   out: wp.array2d(dtype=wp.float64)):
+    """out[k] = a[k] / sqrt(sumsq[k, col]) (0 where the norm is 0)."""
+    k, l = wp.tid()
+    q = sumsq[k, col]
+    f = wp.float64(0.0)
+    if q > wp.float64(0.0):
+        f = wp.float64(1.0) / wp.sqrt(q)
+    out[k, l] = a[k, l] * f
 
 
 @wp.kernel

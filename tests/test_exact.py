@@ -107,6 +107,34 @@ def test_fft_product_equals_direct_sum():
     np.testing.assert_allclose(uy[0].ravel(), duy, rtol=1e-10, atol=1e-12 * np.abs(duy).max())
 
 
+@pytest.mark.parametrize("device", __import__("conftest").device_params())
+def test_device_product_equals_direct_sum(device):
+    """The device DC-FFT product (kernels' spectra built on the device, both
+    components in one complex transform, pruned rows, tile transposes) equals the
+    dense sum of the closed-form influence coefficients, field rows -1..nx.
+    Grids: 7 x 5 (one tile) and 40 x 35 (several 32 x 32 tiles, sizes not multiples
+    of 32), two patches with different cells and G. Tolerance 1e-11 of the largest
+    displacement: float64 FFTs of <= 128 x 128 points give ~1e-14; the device's
+    asinh differs from numpy's in the last bits."""
+    from railwear.contact.influence import DeviceRollingPlan, influence_coefficients
+
+    rng = np.random.default_rng(2)
+    for nx, ny in ((7, 5), (40, 35)):
+        dx, dy, Gs = np.array([1e-3, 0.4e-3]), np.array([2e-3, 0.5e-3]), np.array([G, 2 * G])
+        px, py = rng.standard_normal((2, 2, nx, ny))
+        ux, uy = DeviceRollingPlan(nx, ny, dx, dy, Gs, NU, device).tangential(px, py)
+        I, J = np.meshgrid(np.arange(-1, nx + 1), np.arange(ny), indexing="ij")
+        a, b = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        for k in range(2):
+            _, Kxx, Kyy, Kxy = influence_coefficients(I.ravel()[:, None] - a.ravel()[None],
+                                                      J.ravel()[:, None] - b.ravel()[None], dx[k], dy[k], Gs[k], NU)
+            dux = Kxx @ px[k].ravel() + Kxy @ py[k].ravel()
+            duy = Kxy @ px[k].ravel() + Kyy @ py[k].ravel()
+            tol = 1e-11 * max(np.abs(dux).max(), np.abs(duy).max())
+            np.testing.assert_allclose(ux[k].ravel(), dux, rtol=0, atol=tol)
+            np.testing.assert_allclose(uy[k].ravel(), duy, rtol=0, atol=tol)
+
+
 # ---------------------------------------------------------------------------
 # normal problem
 # ---------------------------------------------------------------------------

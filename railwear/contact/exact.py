@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ContactError, ConvergenceError, ParameterError
-from .influence import ConvolutionPlan
+from .influence import ConvolutionPlan, _pow2
 from .patch import Patch, PatchSolution
 
 _ETA = [0.3, 1e-6, 0.3]   # inexact Newton: GMRES rtol = clip(0.3 * residual, 1e-6, 0.3)
@@ -645,12 +645,14 @@ def _solve_tangential(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_iter, gmre
 
 def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_iter, gmres_m, device):
     """The same semi-smooth Newton / GMRES method with every array on a Warp
-    device (meant for CUDA): tile-FFT products (DeviceRollingPlan), element
-    kernels, batched classical Gram-Schmidt (twice) for the Arnoldi basis. Only
-    per-patch scalars (norms, Hessenberg columns) come back to the host."""
+    device (meant for CUDA): tile-FFT products (DeviceRollingPlan, kernels'
+    spectra built on the device), element kernels that read the product's field
+    rows directly, batched classical Gram-Schmidt (twice) for the Arnoldi basis
+    with the projections kept on the device. One small readback per GMRES
+    iteration (the Hessenberg column of every patch) and two per residual."""
     from .._warp import get_device, warp
     from ..kernels import normal as kn
-    from .influence import DeviceRollingPlan
+    from .influence import DeviceRollingPlan, influence_coefficients
 
     wp = warp()
     dev = get_device(device)
@@ -659,9 +661,11 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
     L = 2 * nx * ny
     shp = (n, 2, nx, ny)
     dplan = DeviceRollingPlan(nx, ny, dx, dy, G, nu, dev)
-    host_plan = ConvolutionPlan.build(nx, ny, dx, dy, G, nu, extend_x=True, tangential=True)
-    K = host_plan.kline
-    D = (K[:, 0] - K[:, 1]) / dx[:, None]
+    # near-field diagonal of the rolling operator: (Kxx, Kyy) at offsets 0 and 1 along x
+    Gb = np.broadcast_to(np.asarray(G, dtype=np.float64), (n,))[:, None]
+    nub = np.broadcast_to(np.asarray(nu, dtype=np.float64), (n,))[:, None]
+    _, kxx, kyy, _ = influence_coefficients(np.array([[0, 1]]), 0, dx[:, None], dy[:, None], Gb, nub)
+    D = np.stack([kxx[:, 0] - kxx[:, 1], kyy[:, 0] - kyy[:, 1]], axis=1) / dx[:, None]
     inside = pn > 0.0
     xi, eta, phi = creep[:, 0], creep[:, 1], creep[:, 2]
     wx = np.broadcast_to(xi[:, None, None] - phi[:, None, None] * y[:, None, :], pn.shape).copy()
@@ -678,50 +682,41 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
 
     ins_w, wx_w, wy_w, g_w, r_w = arr(inside.astype(np.int32), wp.int32), arr(wx), arr(wy), arr(g), arr(rr)
     d_w = arr(D)
+    idx = dplan.inv_dx
     p = zeros((n, L)); trial = zeros((n, L)); dp = zeros((n, L))
-    bp = zeros((n, L)); F = zeros((n, L)); tmp = zeros((n, L)); w = zeros((n, L))
+    F = zeros((n, L)); w = zeros((n, L))
     st_w = zeros(pn.shape, wp.int32); ex_w = zeros(pn.shape); ey_w = zeros(pn.shape); ka_w = zeros(pn.shape)
     st2 = zeros(pn.shape, wp.int32); ex2 = zeros(pn.shape); ey2 = zeros(pn.shape); ka2 = zeros(pn.shape)
     F2 = zeros((n, L))
     sumsq = zeros(n); fmax = zeros((n, ny))
     m = int(gmres_m)
     V = zeros((m + 1, n, L)); Z = zeros((m, n, L))
-    h_w = zeros((n, m + 1))
-    seg = 256
-    nseg = (L + seg - 1) // seg
+    hb = zeros((3, n, m + 1))            # CGS pass 1, pass 2, squared norm: one readback
+    vec_w = zeros((n,))
+    yv_w = zeros((n, m))
+    nseg = 256
 
     def v4(a):
         return a.reshape(shp)
 
-    def B(src, dst):
-        dplan.apply(v4(src), ins_w, v4(dst))
-
     def residual(src, Fd, st, e0, e1, ka):
-        B(src, bp)
-        wp.launch(kn.ssn_residual, dim=pn.shape, inputs=[v4(src), v4(bp), wx_w, wy_w, g_w, r_w, ins_w],
+        cb = dplan.apply(v4(src), ins_w)
+        wp.launch(kn.ssn_residual, dim=pn.shape, inputs=[v4(src), cb, idx, wx_w, wy_w, g_w, r_w, ins_w],
                   outputs=[v4(Fd), st, e0, e1, ka], device=dev)
         sumsq.zero_()
         wp.launch(kn.strip_norms, dim=(n, ny), inputs=[v4(Fd)], outputs=[sumsq, fmax], device=dev)
         return np.sqrt(sumsq.numpy()), fmax.numpy().max(axis=1) / gscale
 
-    def dots(nv, vec):
-        h_w.zero_()
-        wp.launch(kn.multi_dot, dim=(n, nseg, nv), inputs=[V, vec, nv, seg], outputs=[h_w], device=dev)
-        return h_w.numpy()[:, :nv].copy()
+    def dots(Vs, nv, vec, out, col=0):
+        wp.launch(kn.multi_dot, dim=(n, nv, nseg), inputs=[Vs, vec, col, nseg], outputs=[out], device=dev)
 
-    def norms(vec):
-        # ||vec|| per patch via the dot kernel against itself (one basis slot as scratch)
-        wp.copy(V[m], vec)
-        h_w.zero_()
-        wp.launch(kn.multi_dot, dim=(n, nseg, 1), inputs=[V[m:m + 1], vec, 1, seg], outputs=[h_w], device=dev)
-        return np.sqrt(np.maximum(h_w.numpy()[:, 0], 0.0))
-
-    def scale(src, fac, dst):
-        wp.launch(kn.scale_rows, dim=(n, L), inputs=[src, arr(fac)], outputs=[dst], device=dev)
+    def per_patch(a):
+        vec_w.assign(np.ascontiguousarray(a, dtype=np.float64))
+        return vec_w
 
     def jac(src, dst):
-        B(src, tmp)
-        wp.launch(kn.jacobian_elements, dim=pn.shape, inputs=[v4(src), v4(tmp), st_w, ex_w, ey_w, ka_w, r_w],
+        cb = dplan.apply(v4(src), ins_w)
+        wp.launch(kn.jacobian_elements, dim=pn.shape, inputs=[v4(src), cb, idx, st_w, ex_w, ey_w, ka_w, r_w],
                   outputs=[v4(dst)], device=dev)
 
     def precond(src, dst):
@@ -733,6 +728,7 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
     lin_its = np.zeros(n, dtype=np.int64)
     history = [float(res.max())]
     active = res > tol
+    w3 = w.reshape((1, n, L))
     for _it in range(max_iter):
         if not active.any():
             break
@@ -740,7 +736,8 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
         eta_k = float(np.clip(_ETA[0] * res[active].max(), _ETA[1], _ETA[2]))
         beta = fnorm * active
         bsafe = np.where(beta > 0, beta, 1.0)
-        scale(F, -active.astype(np.float64) / bsafe, V[0])
+        wp.launch(kn.scale_rows, dim=(n, L), inputs=[F, per_patch(-active.astype(np.float64) / bsafe)],
+                  outputs=[V[0]], device=dev)
         H = np.zeros((n, m + 1, m))
         cs = np.zeros((n, m)); sn = np.zeros((n, m))
         gv = np.zeros((n, m + 1)); gv[:, 0] = beta
@@ -749,15 +746,16 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
         for k in range(m):
             precond(V[k], Z[k])
             jac(Z[k], w)
-            h = dots(k + 1, w)
-            wp.launch(kn.multi_axpy, dim=(n, L), inputs=[V, arr(h), k + 1, f64(-1.0)], outputs=[w], device=dev)
-            h2 = dots(k + 1, w)
-            wp.launch(kn.multi_axpy, dim=(n, L), inputs=[V, arr(h2), k + 1, f64(-1.0)], outputs=[w], device=dev)
-            hcol = h + h2
-            hn = norms(w)
-            scale(w, 1.0 / np.where(hn > 0, hn, 1.0), V[k + 1])
-            H[:, : k + 1, k] = hcol
-            H[:, k + 1, k] = hn
+            hb.zero_()
+            dots(V, k + 1, w, hb[0])
+            wp.launch(kn.multi_axpy, dim=(n, L), inputs=[V, hb[0], k + 1, f64(-1.0)], outputs=[w], device=dev)
+            dots(V, k + 1, w, hb[1])
+            wp.launch(kn.multi_axpy, dim=(n, L), inputs=[V, hb[1], k + 1, f64(-1.0)], outputs=[w], device=dev)
+            dots(w3, 1, w, hb[2])
+            wp.launch(kn.normalize_rows, dim=(n, L), inputs=[w, hb[2], 0], outputs=[V[k + 1]], device=dev)
+            hh = hb.numpy()
+            H[:, : k + 1, k] = hh[0, :, : k + 1] + hh[1, :, : k + 1]
+            H[:, k + 1, k] = np.sqrt(np.maximum(hh[2, :, 0], 0.0))
             _givens_column(H, cs, sn, gv, k)
             lin_its += act
             kk = k + 1
@@ -765,11 +763,13 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
             if not act.any():
                 break
         yv = _back_substitute(H, gv, kk)
+        yv_w.assign(np.ascontiguousarray(np.pad(yv, ((0, 0), (0, m - kk)))))
         dp.zero_()
-        wp.launch(kn.multi_axpy, dim=(n, L), inputs=[Z, arr(yv), kk, f64(1.0)], outputs=[dp], device=dev)
+        wp.launch(kn.multi_axpy, dim=(n, L), inputs=[Z, yv_w, kk, f64(1.0)], outputs=[dp], device=dev)
+
         # backtracking line search on ||F||
         def trial_norm(alpha):
-            wp.launch(kn.axpy_rows, dim=(n, L), inputs=[p, dp, arr(alpha)], outputs=[trial], device=dev)
+            wp.launch(kn.axpy_rows, dim=(n, L), inputs=[p, dp, per_patch(alpha)], outputs=[trial], device=dev)
             return residual(trial, F2, st2, ex2, ey2, ka2)[0]
 
         def take(mask, ls):
@@ -786,7 +786,7 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
     state = st_w.numpy()
     flag = state == 2
     info = dict(newton_iterations=newton, gmres_iterations=lin_its, products=np.full(n, dplan.count))
-    return host_plan, ph[:, 0].copy(), ph[:, 1].copy(), flag, newton, res, history, wx, wy, info
+    return dplan, ph[:, 0].copy(), ph[:, 1].copy(), flag, newton, res, history, wx, wy, info
 
 
 def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx, wy, method, extra, wy_c=None):
@@ -834,6 +834,26 @@ def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx
     )
 
 
+def _default_chunk(backend, device, nx, ny, gmres_m):
+    """Patches solved together: 4 on the CPU (all patches of a chunk iterate until
+    the slowest converges); on CUDA as many as a quarter of the free device memory
+    holds (GMRES basis, its preconditioned copy and the padded FFT arrays: about
+    20 MB a patch at 100 x 100 with gmres_m = 40), at most 1024."""
+    from .._warp import get_device, is_cuda
+
+    if not is_cuda(device):
+        return 4
+    if backend != "device":
+        return max(1, int(2.0e6 // (nx * ny)))
+    L = 2 * nx * ny
+    per_patch = 8.0 * L * (2 * int(gmres_m) + 12) + 16.0 * 5 * _pow2(2 * nx + 2) * _pow2(2 * ny)
+    try:
+        free = float(get_device(device).free_memory)
+    except Exception:                     # pragma: no cover - driver without memory queries
+        free = 8e9
+    return int(np.clip(0.25 * free // per_patch, 1, 1024))
+
+
 def exact(patch_or_geometry, creepage, *, mu, G=8.203e10, nu=0.28, V=1.0, normal="hertz",
           tol=1e-8, max_iter=60, gmres_m=40, normal_tol=1e-10, spin_offset=1.0 / 6.0, device=None, chunk=None,
           backend=None,
@@ -865,7 +885,8 @@ def exact(patch_or_geometry, creepage, *, mu, G=8.203e10, nu=0.28, V=1.0, normal
         spin-dominated forces by O(dx) (the ``fastsim`` example, 44 x 44:
         Fy/(mu Fn) = -0.607 with 1/6, -0.593 with 0); the reported slip and
         power density use the rigid slip at the element centres.
-    chunk : patches solved together (default: 4 on the CPU, about 2e6 cells on CUDA).
+    chunk : patches solved together (default: 4 on the CPU; on CUDA, as many as a
+        quarter of the free device memory holds, at most 1024).
     backend : None (default: "device" on a CUDA device, else "warp"); "warp":
         scipy.fft products on the host, the preconditioner march as a Warp
         kernel; "numpy": the same march vectorised in numpy (benchmark
@@ -913,11 +934,7 @@ def exact(patch_or_geometry, creepage, *, mu, G=8.203e10, nu=0.28, V=1.0, normal
     if backend not in ("warp", "numpy", "device"):
         raise ParameterError(f"backend must be 'warp', 'numpy' or 'device' (got {backend!r})")
     if chunk is None:
-        from .._warp import is_cuda
-
-        # CPU: small chunks (all patches of a chunk iterate until the slowest converges);
-        # CUDA: large batches, bounded by the GMRES basis memory (~0.7 GB)
-        chunk = max(1, int(2.0e6 // (nx * ny))) if is_cuda(device) else 4
+        chunk = _default_chunk(backend, device, nx, ny, gmres_m)
     sols = []
     for c0 in range(0, n, chunk):
         sl = slice(c0, min(n, c0 + chunk))

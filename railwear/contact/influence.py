@@ -198,83 +198,127 @@ def _pow2(n):
 
 _FFT_KERNELS = {}
 
+FFT_ROWS_PER_BLOCK = 1
+"""Rows of a tile-FFT block in :class:`DeviceRollingPlan` (a tuning knob: each
+value compiles its own FFT kernels; benchmarks/profile_exact.py compares them)."""
 
-def _row_fft_kernel(n_fft):
+
+def _row_fft_kernel(n_fft, rows=1):
     from ..kernels import normal as kn
 
-    if n_fft not in _FFT_KERNELS:
-        _FFT_KERNELS[n_fft] = kn.make_row_fft(n_fft, 1)
-    return _FFT_KERNELS[n_fft]
+    key = (int(n_fft), int(rows))
+    if key not in _FFT_KERNELS:
+        _FFT_KERNELS[key] = kn.make_row_fft(*key)
+    return _FFT_KERNELS[key]
 
 
 class DeviceRollingPlan:
     """The steady-rolling product ``B p = (u_I - u_I')/dq`` on a Warp device:
     DC-FFT with Warp tile FFTs (power-of-two padded sizes), batched over patches.
 
-    The 2D transform is a row transform along y, a transpose, and a row
-    transform along x; the spectrum stays in the transposed (n, Py, Px) layout,
-    in which the kernel spectra are stored."""
+    Both traction components go through one complex transform (``p_x + i p_y``;
+    the spectra of the two real fields are separated in the spectral product),
+    and only the rows that hold data are transformed: the forward transform along
+    y covers the ``nx`` loaded rows, the inverse one the ``nx + 2`` field rows
+    (x index -1 .. nx). The kernels' spectra are real (Kxx, Kyy even, Kxy odd in
+    both offsets), so one quarter of each is kept; they are computed on the
+    device (closed-form element integrals, then the same transforms).
 
-    def __init__(self, nx, ny, dx, dy, G, nu, device):
+    Layout: tractions (n, nx, Py) -> FFT along y -> tile transpose to (n, Py, Px)
+    -> FFT along x -> spectral product -> inverse FFT along x -> tile transpose
+    to the field rows ``cb`` (n, nx + 2, Py) -> inverse FFT along y. After
+    :meth:`apply`, ``cb[k, 1 + i, j] = (u_x + i u_y)`` at x index i, y index j."""
+
+    def __init__(self, nx, ny, dx, dy, G, nu, device, rows_per_block=None):
         from .._warp import get_device, warp
+        from ..kernels import normal as kn
 
         wp = warp()
         self.wp = wp
-        self.dev = get_device(device)
+        self.dev = dev = get_device(device)
         dx = np.atleast_1d(np.asarray(dx, dtype=np.float64))
-        dy = np.atleast_1d(np.asarray(dy, dtype=np.float64))
+        dy = np.broadcast_to(np.asarray(dy, dtype=np.float64), dx.shape)
         n = dx.shape[0]
         self.n, self.nx, self.ny = n, nx, ny
         px, py = _pow2(2 * nx + 2), _pow2(2 * ny)
         self.px, self.py = px, py
-        mx = np.arange(-nx, nx + 1)
-        my = np.arange(-(ny - 1), ny)
-        MX, MY = np.meshgrid(mx, my, indexing="ij")
-        sh = (n, 1, 1)
-        G = np.broadcast_to(np.asarray(G, dtype=np.float64), (n,))
-        nu = np.broadcast_to(np.asarray(nu, dtype=np.float64), (n,))
-        _, Kxx, Kyy, Kxy = influence_coefficients(MX[None], MY[None], dx.reshape(sh), dy.reshape(sh),
-                                                  G.reshape(sh), nu.reshape(sh))
-        ix, iy = np.mod(mx, px), np.mod(my, py)
+        self.rows = int(FFT_ROWS_PER_BLOCK if rows_per_block is None else rows_per_block)
+        self.fft_y = _row_fft_kernel(py, self.rows)
+        self.fft_x = _row_fft_kernel(px, self.rows)
+        tt = int(kn.TT)
+        self._tiles_fwd = (n, -(-nx // tt), -(-py // tt))
+        self._tiles_inv = (n, -(-py // tt), -(-(nx + 1) // tt))
+        self._tiles_k = (n, -(-px // tt), -(-py // tt))
 
-        def spec(K):
-            pad = np.zeros((n, px, py))
-            pad[:, ix[:, None], iy[None, :]] = K
-            F = np.fft.fft2(pad, axes=(1, 2)).transpose(0, 2, 1)       # (n, py, px)
-            return wp.array(np.ascontiguousarray(np.stack([F.real, F.imag], axis=-1)), dtype=wp.vec2d,
-                            device=self.dev)
+        def f64(a):
+            return wp.array(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n,))),
+                            dtype=wp.float64, device=dev)
 
-        self.kxx, self.kyy, self.kxy = spec(Kxx), spec(Kyy), spec(Kxy)
-        self.cx = wp.zeros((n, px, py), dtype=wp.vec2d, device=self.dev)
-        self.cy = wp.zeros((n, px, py), dtype=wp.vec2d, device=self.dev)
-        self.tx = wp.zeros((n, py, px), dtype=wp.vec2d, device=self.dev)
-        self.ty = wp.zeros((n, py, px), dtype=wp.vec2d, device=self.dev)
-        self.scale = wp.array(1.0 / (px * py * dx), dtype=wp.float64, device=self.dev)
-        self.fft_y = _row_fft_kernel(py)
-        self.fft_x = _row_fft_kernel(px)
+        c2 = wp.vec2d
+        self.ca = wp.zeros((n, nx, py), dtype=c2, device=dev)
+        self.t = wp.zeros((n, py, px), dtype=c2, device=dev)
+        self.s = wp.zeros((n, py, px), dtype=c2, device=dev)
+        self.u = wp.zeros((n, py, px), dtype=c2, device=dev)
+        self.cb = wp.zeros((n, nx + 2, py), dtype=c2, device=dev)
+        self.inv_dx = f64(1.0 / dx)
+        # kernels' spectra: (Kxx + i Kyy) and (Kxy + 0 i) on the padded grid, 2D transforms
+        kab = wp.zeros((n, px, py), dtype=c2, device=dev)
+        kc = wp.zeros((n, px, py), dtype=c2, device=dev)
+        wp.launch(kn.influence_pad, dim=(n, px, py), inputs=[f64(dx), f64(dy), f64(G), f64(nu), nx, ny],
+                  outputs=[kab, kc], device=dev)
+        q = (n, py // 2 + 1, px // 2 + 1)
+        self.kxx = wp.zeros(q, dtype=wp.float64, device=dev)
+        self.kyy = wp.zeros(q, dtype=wp.float64, device=dev)
+        self.kxy = wp.zeros(q, dtype=wp.float64, device=dev)
+        for a, tr in ((kab, self.s), (kc, self.u)):
+            self._rows(self.fft_y, a, a, 0)
+            wp.launch_tiled(kn.transpose_tiles, dim=self._tiles_k, inputs=[a, tr, 0], block_dim=256, device=dev)
+            self._rows(self.fft_x, tr, tr, 0)
+        wp.launch(kn.spectra_quarter, dim=q, inputs=[self.s, self.u, 1.0 / (px * py)],
+                  outputs=[self.kxx, self.kyy, self.kxy], device=dev)
+        del kab, kc
         self.count = 0
 
-    def _rows(self, kern, a, length, inverse):
-        rows = a.shape[0] * a.shape[1]
-        self.wp.launch_tiled(kern, dim=[rows], inputs=[a.reshape((rows, length)), int(inverse)],
-                             block_dim=max(8, length // 8), device=self.dev)
+    def _rows(self, kern, src, dst, inverse):
+        shp = src.shape
+        length = shp[-1]
+        rows = int(np.prod(shp[:-1]))
+        a2 = src.reshape((rows, length))
+        b2 = a2 if dst is src else dst.reshape((rows, length))
+        self.wp.launch_tiled(kern, dim=[-(-rows // self.rows)], inputs=[a2, b2, int(inverse)],
+                             block_dim=max(8, length // 8) * self.rows, device=self.dev)
 
-    def apply(self, v4, inside, out4):
-        """out4 (n, 2, nx, ny) = B v4 (tractions masked by ``inside``)."""
+    def apply(self, v4, inside, full=False):
+        """Field rows of ``B v4``: ``self.cb`` holds ``u_x + i u_y`` of the tractions
+        ``v4`` (n, 2, nx, ny) masked by ``inside`` (n, nx, ny); x index -1 only when
+        ``full``. Returns ``self.cb``."""
         from ..kernels import normal as kn
 
-        wp, dev, n, px, py = self.wp, self.dev, self.n, self.px, self.py
+        wp, dev = self.wp, self.dev
         self.count += 1
-        wp.launch(kn.pad_complex, dim=(n, px, py), inputs=[v4, inside], outputs=[self.cx, self.cy], device=dev)
-        for c, t in ((self.cx, self.tx), (self.cy, self.ty)):
-            self._rows(self.fft_y, c, py, 0)
-            wp.launch(kn.transpose_c, dim=(n, px, py), inputs=[c], outputs=[t], device=dev)
-            self._rows(self.fft_x, t, px, 0)
-        wp.launch(kn.spectral_product, dim=(n, py, px), inputs=[self.kxx, self.kyy, self.kxy],
-                  outputs=[self.tx, self.ty], device=dev)
-        for c, t in ((self.cx, self.tx), (self.cy, self.ty)):
-            self._rows(self.fft_x, t, px, 1)
-            wp.launch(kn.transpose_c, dim=(n, py, px), inputs=[t], outputs=[c], device=dev)
-            self._rows(self.fft_y, c, py, 1)
-        wp.launch(kn.extract_rolling, dim=(n, self.nx, self.ny), inputs=[self.cx, self.cy, self.scale],
-                  outputs=[out4], device=dev)
+        wp.launch(kn.pack_tractions, dim=(self.n, self.nx, self.py), inputs=[v4, inside], outputs=[self.ca],
+                  device=dev)
+        self._rows(self.fft_y, self.ca, self.ca, 0)
+        wp.launch_tiled(kn.transpose_tiles, dim=self._tiles_fwd, inputs=[self.ca, self.t, 0], block_dim=256,
+                        device=dev)
+        self._rows(self.fft_x, self.t, self.s, 0)
+        wp.launch(kn.spectral_quarter, dim=self.kxx.shape, inputs=[self.kxx, self.kyy, self.kxy, self.s],
+                  outputs=[self.u], device=dev)
+        self._rows(self.fft_x, self.u, self.u, 1)
+        wp.launch_tiled(kn.transpose_tiles, dim=self._tiles_inv, inputs=[self.u, self.cb, 1], block_dim=256,
+                        device=dev)
+        if full:
+            wp.launch(kn.copy_wrap_row, dim=(self.n, self.py), inputs=[self.u], outputs=[self.cb], device=dev)
+        self._rows(self.fft_y, self.cb, self.cb, 1)
+        return self.cb
+
+    def tangential(self, px, py):
+        """Tangential displacements ``(u_x, u_y)`` [m], each (n, nx + 2, ny) on the
+        field rows x index -1 .. nx, of tractions (n, nx, ny) [Pa] (host arrays):
+        the same as :meth:`ConvolutionPlan.tangential` with ``extend_x``."""
+        wp = self.wp
+        v = wp.array(np.ascontiguousarray(np.stack([px, py], axis=1), dtype=np.float64), dtype=wp.float64,
+                     device=self.dev)
+        ones = wp.full((self.n, self.nx, self.ny), 1, dtype=wp.int32, device=self.dev)
+        cb = self.apply(v, ones, full=True).numpy()[:, :, : self.ny]
+        return cb[..., 0].copy(), cb[..., 1].copy()
