@@ -5,6 +5,8 @@
 # Groups (default: all, in this order):
 #   solver  CUDA tests, exact-solver profile (per-kernel GPU time), Nsight Compute
 #           speed-of-light sample of the product and GMRES kernels, bench_exact
+#   cudatests  the CUDA test files only (part of solver)
+#   suite   the whole test suite, 8 workers, CUDA as Warp's default device
 #   stages  bench_geometry, bench_patch, bench_dynamics and the default study
 #           (5,000 km), each on cuda:0 and on the host CPU in the same call
 # Each step has its own time limit and log under $OUT; later steps run even
@@ -21,12 +23,18 @@ step() {  # step NAME SECONDS CMD...
   tail -4 "$OUT/$name.log" | cut -c1-400 | tee -a "$OUT/summary.log"
 }
 solver() {
-  step tests 240 python3 -m pytest -q -p no:cacheprovider tests/test_cuda.py tests/test_fastsim.py \
-    tests/test_wear_power.py tests/test_geometry.py tests/test_exact.py
   step profile_exact 200 python3 benchmarks/profile_exact.py --device cuda:0 --batches 64,256,512 --rows 1,2
   step ncu 150 ncu --section SpeedOfLight --launch-skip 176 --launch-count 60 \
     python3 benchmarks/profile_exact.py --device cuda:0 --batches 256 --no-timing --no-warmup
   step bench_exact 200 python3 benchmarks/bench_exact.py --device cuda:0
+  cudatests
+}
+cudatests() {
+  step tests 240 python3 -m pytest -q -p no:cacheprovider tests/test_cuda.py tests/test_fastsim.py \
+    tests/test_wear_power.py tests/test_geometry.py tests/test_exact.py
+}
+suite() {  # the whole suite with CUDA as Warp's default device (needs dask: pip-install its wheels first)
+  step suite 450 python3 -m pytest -n 8 -q -p no:cacheprovider tests
 }
 stages() {
   step bench_geometry 90 python3 benchmarks/bench_geometry.py --device cuda:0 --numpy-stride 50

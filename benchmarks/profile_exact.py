@@ -67,11 +67,13 @@ def main():
 
     import warp as wp
 
+    from railwear._warp import get_device
     from railwear.contact import exact as ex
     from railwear.contact import influence
     from railwear.contact.influence import DeviceRollingPlan
     from railwear.contact.normal import hertz_patch
 
+    get_device(args.device)                         # initialises Warp
     G, nu, mu = 8.203e10, 0.28, 0.3
     nx = args.nx
     rng = np.random.default_rng(1)

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ContactError, ConvergenceError, ParameterError
-from .influence import ConvolutionPlan, _pow2
+from .influence import ConvolutionPlan, _device_fft_sizes
 from .patch import Patch, PatchSolution
 
 _ETA = [0.3, 1e-6, 0.3]   # inexact Newton: GMRES rtol = clip(0.3 * residual, 1e-6, 0.3)
@@ -846,7 +846,8 @@ def _default_chunk(backend, device, nx, ny, gmres_m):
     if backend != "device":
         return max(1, int(2.0e6 // (nx * ny)))
     L = 2 * nx * ny
-    per_patch = 8.0 * L * (2 * int(gmres_m) + 12) + 16.0 * 5 * _pow2(2 * nx + 2) * _pow2(2 * ny)
+    px, py = _device_fft_sizes(nx, ny)
+    per_patch = 8.0 * L * (2 * int(gmres_m) + 12) + 16.0 * 5 * px * py
     try:
         free = float(get_device(device).free_memory)
     except Exception:                     # pragma: no cover - driver without memory queries

@@ -196,6 +196,13 @@ def _pow2(n):
     return 1 << int(np.ceil(np.log2(max(int(n), 2))))
 
 
+def _device_fft_sizes(nx, ny):
+    """Padded transform sizes of :class:`DeviceRollingPlan`: powers of two that hold
+    the offsets -nx..nx (plus the field rows -1, nx) and -(ny-1)..ny-1, at least
+    16 (the tile FFT needs two elements per thread of an 8-thread block)."""
+    return max(_pow2(2 * nx + 2), 16), max(_pow2(2 * ny), 16)
+
+
 _FFT_KERNELS = {}
 
 FFT_ROWS_PER_BLOCK = 1
@@ -240,7 +247,7 @@ class DeviceRollingPlan:
         dy = np.broadcast_to(np.asarray(dy, dtype=np.float64), dx.shape)
         n = dx.shape[0]
         self.n, self.nx, self.ny = n, nx, ny
-        px, py = _pow2(2 * nx + 2), _pow2(2 * ny)
+        px, py = _device_fft_sizes(nx, ny)
         self.px, self.py = px, py
         self.rows = int(FFT_ROWS_PER_BLOCK if rows_per_block is None else rows_per_block)
         self.fft_y = _row_fft_kernel(py, self.rows)
