@@ -6,6 +6,7 @@
 #   solver  CUDA tests, exact-solver profile (per-kernel GPU time), Nsight Compute
 #           speed-of-light sample of the product and GMRES kernels, bench_exact
 #   cudatests  the CUDA test files only (part of solver)
+#   exact   the exact solver's tests, profile (batches up to 1,024), Nsight sample, benchmark
 #   suite   the whole test suite, 8 workers, CUDA as Warp's default device
 #   stages  bench_geometry, bench_patch, bench_dynamics and the default study
 #           (5,000 km), each on cuda:0 and on the host CPU in the same call
@@ -32,6 +33,13 @@ solver() {
 cudatests() {
   step tests 240 python3 -m pytest -q -p no:cacheprovider tests/test_cuda.py tests/test_fastsim.py \
     tests/test_wear_power.py tests/test_geometry.py tests/test_exact.py
+}
+exact() {  # the exact solver alone: its tests, profile, Nsight sample of the march and fields, benchmark
+  step tests_exact 200 python3 -m pytest -q -p no:cacheprovider tests/test_exact.py tests/test_cuda.py
+  step profile_exact 200 python3 benchmarks/profile_exact.py --device cuda:0 --batches 64,256,512,1024
+  step ncu_march 120 ncu --section SpeedOfLight -k "regex:precond_march|slip_fields" --launch-count 4 \
+    python3 benchmarks/profile_exact.py --device cuda:0 --batches 256 --no-timing --no-warmup
+  step bench_exact 200 python3 benchmarks/bench_exact.py --device cuda:0
 }
 suite() {  # the whole suite with CUDA as Warp's default device (needs dask: pip-install its wheels first)
   step suite 450 python3 -m pytest -n 8 -q -p no:cacheprovider tests

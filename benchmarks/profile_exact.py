@@ -7,7 +7,8 @@ For each batch size it prints:
   product ``B p`` (synchronised mean of 20), with the compulsory memory traffic
   of one product (model below) and the bandwidth that implies;
 * a whole batch solve: wall time, cases/s, Newton and GMRES iterations, the
-  number of products on the critical path;
+  number of products on the critical path; the wall time of the tangential
+  solve and of the solution's fields (``_finish``);
 * the GPU time per kernel (Warp's CUDA-event timing, summed by kernel) and the
   rest of the wall time (host: Python, launches, readbacks, Givens rotations).
 
@@ -114,21 +115,40 @@ def run_case(args, ex, DeviceRollingPlan, hertz_patch, wp, rng, G, nu, mu, nx, n
     del plan, v, ins
     if not args.no_timing:
         wp.timing_begin(cuda_filter=wp.TIMING_ALL)
-    t0 = time.perf_counter()
-    s = ex.exact(P, cr, mu=mu, G=G, nu=nu, device=args.device, chunk=nb)
-    wall = time.perf_counter() - t0
+    spent = {"tangential solve": 0.0, "solution fields (_finish)": 0.0}
+
+    def timed(fn, key):
+        def run(*a, **k):
+            t = time.perf_counter()
+            r = fn(*a, **k)
+            wp.synchronize_device(args.device)
+            spent[key] += time.perf_counter() - t
+            return r
+        return run
+
+    solve0, finish0 = ex._solve_tangential_device, ex._finish
+    ex._solve_tangential_device = timed(solve0, "tangential solve")
+    ex._finish = timed(finish0, "solution fields (_finish)")
+    try:
+        t0 = time.perf_counter()
+        s = ex.exact(P, cr, mu=mu, G=G, nu=nu, device=args.device, chunk=nb)
+        wall = time.perf_counter() - t0
+    finally:
+        ex._solve_tangential_device, ex._finish = solve0, finish0
     i = s.info
     rec = dict(setup_s=t_setup, product_s=t_prod, product_bytes=pb, product_bw=pb / t_prod,
                product_bw_fraction=pb / t_prod / args.bandwidth, wall_s=wall, cases_per_s=nb / wall,
                newton_mean=float(i["newton_iterations"].mean()), newton_max=int(i["newton_iterations"].max()),
                gmres_mean=float(i["gmres_iterations"].mean()), products=int(i["products"][0]),
-               max_residual=float(i["residual"].max()))
+               max_residual=float(i["residual"].max()), parts_s=dict(spent))
     print(f"\nbatch {nb} at {nx}x{nx}, FFT rows per block {rows}: set-up {t_setup * 1e3:.1f} ms; one product {t_prod * 1e3:.3f} ms "
           f"({pb / 1e9:.2f} GB compulsory traffic -> {pb / t_prod / 1e12:.2f} TB/s, "
           f"{100 * pb / t_prod / args.bandwidth:.0f} % of {args.bandwidth / 1e12:.2f} TB/s)")
     print(f"  solve: {wall:.3f} s = {nb / wall:.1f} cases/s; Newton mean {rec['newton_mean']:.1f} "
           f"max {rec['newton_max']}; GMRES mean {rec['gmres_mean']:.0f}; products on the critical path "
           f"{rec['products']}; max residual {rec['max_residual']:.1e}")
+    print("  wall by part: " + ", ".join(f"{k} {v:.3f} s" for k, v in spent.items())
+          + f", the rest (pressure, inputs) {wall - sum(spent.values()):.3f} s")
     if not args.no_timing:
         res = wp.timing_end()
         by = defaultdict(float)

@@ -12,7 +12,8 @@
   ``jacobian_elements`` (Newton residual and Jacobian products, reading the
   product's field rows), and batched vector kernels for GMRES (``multi_dot``,
   ``multi_axpy``, ``scale_rows``, ``normalize_rows``, ``axpy_rows``,
-  ``select_rows``).
+  ``select_rows``); ``slip_fields`` (the solution's slip, power density and
+  checks, per strip).
 """
 
 import warp as wp
@@ -39,6 +40,10 @@ def precond_march(
     nx = v.shape[2]
     dxx = dd[k, 0]
     dyy = dd[k, 1]
+    # the leading neighbour's result and state stay in registers along the march
+    px_ = wp.float64(0.0)
+    py_ = wp.float64(0.0)
+    pst = int(0)
     for t in range(nx):
         i = nx - 1 - t
         st = state[k, i, j]
@@ -46,10 +51,9 @@ def precond_march(
         vy = v[k, 1, i, j]
         lx = wp.float64(0.0)
         ly = wp.float64(0.0)
-        if i + 1 < nx:
-            if state[k, i + 1, j] > 0:
-                lx = out[k, 0, i + 1, j]
-                ly = out[k, 1, i + 1, j]
+        if pst > 0:
+            lx = px_
+            ly = py_
         ox = vx
         oy = vy
         if st == 1:
@@ -76,6 +80,9 @@ def precond_march(
             oy = (m11 * by - m21 * bx) / det
         out[k, 0, i, j] = ox
         out[k, 1, i, j] = oy
+        px_ = ox
+        py_ = oy
+        pst = st
 
 
 # ---------------------------------------------------------------------------
@@ -472,3 +479,95 @@ def select_rows(take: wp.array(dtype=wp.int32), src: wp.array2d(dtype=wp.float64
     k, l = wp.tid()
     if take[k] != 0:
         dst[k, l] = src[k, l]
+
+
+@wp.kernel
+def slip_fields(
+    p: wp.array4d(dtype=wp.float64),
+    cb: wp.array3d(dtype=wp.vec2d),
+    inv_dx: wp.array(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float64),
+    wy: wp.array3d(dtype=wp.float64),
+    wyc: wp.array3d(dtype=wp.float64),
+    g: wp.array3d(dtype=wp.float64),
+    inside: wp.array3d(dtype=wp.int32),
+    state: wp.array3d(dtype=wp.int32),
+    V: wp.array(dtype=wp.float64),
+    xc: wp.array2d(dtype=wp.float64),
+    yc: wp.array2d(dtype=wp.float64),
+    s: wp.array4d(dtype=wp.float64),
+    power: wp.array3d(dtype=wp.float64),
+    sup: wp.array4d(dtype=wp.float64),
+    part: wp.array3d(dtype=wp.float64),
+):
+    """The solution's slip fields and checks from the final tractions ``p`` and the
+    displacement field rows ``cb`` (x index -1..nx) of the product: the device
+    counterpart of the host assembly in railwear.contact.exact._slip_fields_host.
+
+    s (n, 2, nx, ny): centred slip velocity (V times the slip, 0 where its power
+    would be negative); power = -(q . s); sup (n, 2, nx, ny): upwind slip
+    velocity. part (n, ny, 8), per strip: sum qx, sum qy, sum (x qy - y qx),
+    elements inside, stick elements, max |upwind slip| in stick, max
+    |q + g s/|s|| in slip, max (|q| - g)+. One thread per strip."""
+    k, j = wp.tid()
+    nx = p.shape[2]
+    f = inv_dx[k]
+    vk = V[k]
+    yj = yc[k, j]
+    zero = wp.float64(0.0)
+    a0 = zero
+    a1 = zero
+    a2 = zero
+    a3 = zero
+    a4 = zero
+    m5 = zero
+    m6 = zero
+    m7 = zero
+    for i in range(nx):
+        qx = p[k, 0, i, j]
+        qy = p[k, 1, i, j]
+        um = cb[k, i, j]
+        u0 = cb[k, i + 1, j]
+        u1 = cb[k, i + 2, j]
+        sux = wx[k, i, j] + (u0[0] - u1[0]) * f
+        suy = wy[k, i, j] + (u0[1] - u1[1]) * f
+        scx = wx[k, i, j] + (um[0] - u1[0]) * (wp.float64(0.5) * f)
+        scy = wyc[k, i, j] + (um[1] - u1[1]) * (wp.float64(0.5) * f)
+        ins = inside[k, i, j] != 0
+        slip = ins and state[k, i, j] == 2
+        sx = zero
+        sy = zero
+        if ins and qx * scx + qy * scy <= zero:
+            sx = scx * vk
+            sy = scy * vk
+        s[k, 0, i, j] = sx
+        s[k, 1, i, j] = sy
+        power[k, i, j] = -(qx * sx + qy * sy)
+        sup[k, 0, i, j] = sux * vk
+        sup[k, 1, i, j] = suy * vk
+        a0 = a0 + qx
+        a1 = a1 + qy
+        a2 = a2 + xc[k, i] * qy - yj * qx
+        gi = g[k, i, j]
+        smag = wp.sqrt(sux * sux + suy * suy)
+        if ins:
+            a3 = a3 + wp.float64(1.0)
+            if not slip:
+                a4 = a4 + wp.float64(1.0)
+                m5 = wp.max(m5, smag)
+        if slip:
+            d = smag
+            if d <= zero:
+                d = wp.float64(1.0)
+            dx_ = qx + gi * sux / d
+            dy_ = qy + gi * suy / d
+            m6 = wp.max(m6, wp.sqrt(dx_ * dx_ + dy_ * dy_))
+        m7 = wp.max(m7, wp.sqrt(qx * qx + qy * qy) - gi)
+    part[k, j, 0] = a0
+    part[k, j, 1] = a1
+    part[k, j, 2] = a2
+    part[k, j, 3] = a3
+    part[k, j, 4] = a4
+    part[k, j, 5] = m5
+    part[k, j, 6] = m6
+    part[k, j, 7] = m7

@@ -460,6 +460,18 @@ def test_device_backend_matches_host(ex, device):
         np.testing.assert_allclose(getattr(s2, f), getattr(s1, f), rtol=1e-7, atol=1e-7 * 0.3 * 6e4)
     np.testing.assert_allclose(s2.qx, s1.qx, atol=1e-7 * s1.patch.pressure.max())
     assert np.all(s2.info["residual"] <= 1e-8)
+    # the solution's fields, assembled on the device there: slip velocity to 1e-6 of the
+    # rigid slip scale (the tractions agree to 1e-7 of mu p0, and the slip is their
+    # product with the influence matrix), power density to 1e-6 of its maximum
+    vs = np.abs(cr[:, :2]).max()
+    for f in ("sx", "sy"):
+        np.testing.assert_allclose(getattr(s2, f), getattr(s1, f), rtol=0, atol=1e-6 * vs)
+    np.testing.assert_allclose(s2.info["slip_upwind"], s1.info["slip_upwind"], rtol=0, atol=1e-6 * vs)
+    np.testing.assert_allclose(s2.power_density, s1.power_density, rtol=0, atol=1e-6 * s1.power_density.max())
+    assert np.mean(s2.slip != s1.slip) < 0.01           # a cell on the stick/slip boundary may flip
+    np.testing.assert_allclose(s2.stick_fraction, s1.stick_fraction, atol=0.01)
+    for k in ("stick_residual", "slip_direction_residual", "bound_residual"):
+        assert np.all(s2.info[k] < 1e-6), k
 
 
 def test_cattaneo_shift(ex):

@@ -783,14 +783,16 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
         history.append(float(res.max()))
         active = res > tol
     ph = p.numpy().reshape(shp)
-    state = st_w.numpy()
-    flag = state == 2
+    flag = st_w.numpy() == 2
     info = dict(newton_iterations=newton, gmres_iterations=lin_its, products=np.full(n, dplan.count))
+    # the final state stays on the device for the solution's slip fields (_finish)
+    dplan.final = dict(p=v4(p), state=st_w, inside=ins_w, wx=wx_w, wy=wy_w, g=g_w)
     return dplan, ph[:, 0].copy(), ph[:, 1].copy(), flag, newton, res, history, wx, wy, info
 
 
-def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx, wy, method, extra, wy_c=None):
-    n, nx, ny = pn.shape
+def _slip_fields_host(patch, pn, V, mu, plan, px, py, flag, wx, wy, wy_c):
+    """Slip velocities, power density, forces and the residual checks of the final
+    tractions (host arrays; ``plan`` a ConvolutionPlan)."""
     dx, dy = patch.dx, patch.dy
     inside = pn > 0.0
     ux, uy = plan.tangential(px, py)
@@ -798,7 +800,7 @@ def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx
     sux = wx + (ux[:, 1:-1] - ux[:, 2:]) * inv          # upwind slip (the discretised problem)
     suy = wy + (uy[:, 1:-1] - uy[:, 2:]) * inv
     scx = wx + (ux[:, :-2] - ux[:, 2:]) * (0.5 * inv)    # centred slip at the element centre
-    scy = (wy if wy_c is None else wy_c) + (uy[:, :-2] - uy[:, 2:]) * (0.5 * inv)
+    scy = wy_c + (uy[:, :-2] - uy[:, 2:]) * (0.5 * inv)
     flag = flag & inside
     Vb = V[:, None, None]
     # centred slip inside the contact; where its pairing with the traction would give a
@@ -807,30 +809,73 @@ def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx
     keep = inside & (px * scx + py * scy <= 0.0)
     sx = np.where(keep, scx, 0.0) * Vb
     sy = np.where(keep, scy, 0.0) * Vb
-    dA = dx * dy
-    Fx = px.sum(axis=(1, 2)) * dA
-    Fy = py.sum(axis=(1, 2)) * dA
-    Mz = (patch.x[:, :, None] * py - patch.y[:, None, :] * px).sum(axis=(1, 2)) * dA
-    ncont = np.maximum(inside.sum(axis=(1, 2)), 1)
-    stick = (inside & ~flag).sum(axis=(1, 2)) / ncont
-    power = -(px * sx + py * sy)
-    # residuals of the discretised conditions with the final tractions
     g = mu[:, None, None] * pn
-    gs = np.maximum(g.max(axis=(1, 2)), 1e-300)
-    wscale = np.maximum(np.abs(np.stack([wx, wy])).max(axis=(0, 2, 3)), 1e-300)
     smag = np.hypot(sux, suy)
-    stick_res = np.max(np.where(inside & ~flag, smag, 0.0), axis=(1, 2)) / wscale
     dirx = px + g * sux / np.where(smag > 0, smag, 1.0)
     diry = py + g * suy / np.where(smag > 0, smag, 1.0)
-    slip_res = np.max(np.where(flag, np.hypot(dirx, diry), 0.0), axis=(1, 2)) / gs
-    bound_res = np.max(np.maximum(np.hypot(px, py) - g, 0.0), axis=(1, 2)) / gs
+    return dict(
+        sx=sx, sy=sy, power=-(px * sx + py * sy), flag=flag,
+        slip_upwind=np.stack([sux, suy], axis=-1) * V[:, None, None, None],
+        sums=np.stack([px.sum(axis=(1, 2)), py.sum(axis=(1, 2)),
+                       (patch.x[:, :, None] * py - patch.y[:, None, :] * px).sum(axis=(1, 2))], axis=1),
+        n_inside=inside.sum(axis=(1, 2)), n_stick=(inside & ~flag).sum(axis=(1, 2)),
+        stick_max=np.max(np.where(inside & ~flag, smag, 0.0), axis=(1, 2)),
+        slip_max=np.max(np.where(flag, np.hypot(dirx, diry), 0.0), axis=(1, 2)),
+        bound_max=np.max(np.maximum(np.hypot(px, py) - g, 0.0), axis=(1, 2)),
+    )
+
+
+def _slip_fields_device(patch, V, plan, wy_c):
+    """The same as :func:`_slip_fields_host` on the device, from the final state the
+    device solver left on ``plan`` (``plan.final``: tractions, stick/slip state and
+    the element data, all device arrays); one kernel, one download of each field."""
+    from ..kernels import normal as kn
+
+    wp, dev, st = plan.wp, plan.dev, plan.final
+    n, nx, ny = plan.n, plan.nx, plan.ny
+
+    def arr(a):
+        return wp.array(np.ascontiguousarray(a, dtype=np.float64), dtype=wp.float64, device=dev)
+
+    ones = wp.full((n, nx, ny), 1, dtype=wp.int32, device=dev)
+    cb = plan.apply(st["p"], ones, full=True)
+    s = wp.zeros((n, 2, nx, ny), dtype=wp.float64, device=dev)
+    sup = wp.zeros((n, 2, nx, ny), dtype=wp.float64, device=dev)
+    power = wp.zeros((n, nx, ny), dtype=wp.float64, device=dev)
+    part = wp.zeros((n, ny, 8), dtype=wp.float64, device=dev)
+    wp.launch(kn.slip_fields, dim=(n, ny),
+              inputs=[st["p"], cb, plan.inv_dx, st["wx"], st["wy"], arr(wy_c), st["g"], st["inside"], st["state"],
+                      arr(V), arr(patch.x), arr(patch.y)],
+              outputs=[s, power, sup, part], device=dev)
+    s, sup, pw, part = s.numpy(), sup.numpy(), power.numpy(), part.numpy()
+    flag = (st["state"].numpy() == 2) & (st["inside"].numpy() != 0)
+    return dict(
+        sx=s[:, 0], sy=s[:, 1], power=pw, flag=flag, slip_upwind=np.moveaxis(sup, 1, -1),
+        sums=part[:, :, :3].sum(axis=1), n_inside=np.rint(part[:, :, 3].sum(axis=1)).astype(np.int64),
+        n_stick=np.rint(part[:, :, 4].sum(axis=1)).astype(np.int64), stick_max=part[:, :, 5].max(axis=1),
+        slip_max=part[:, :, 6].max(axis=1), bound_max=np.maximum(part[:, :, 7].max(axis=1), 0.0),
+    )
+
+
+def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx, wy, method, extra, wy_c=None):
+    wy_c = wy if wy_c is None else wy_c
+    if getattr(plan, "final", None) is not None:
+        f = _slip_fields_device(patch, V, plan, wy_c)
+    else:
+        f = _slip_fields_host(patch, pn, V, mu, plan, px, py, flag, wx, wy, wy_c)
+    dA = patch.dx * patch.dy
+    Fx, Fy, Mz = (f["sums"] * dA[:, None]).T
+    stick = f["n_stick"] / np.maximum(f["n_inside"], 1)
+    # residuals of the discretised conditions with the final tractions
+    gs = np.maximum((mu[:, None, None] * pn).max(axis=(1, 2)), 1e-300)
+    wscale = np.maximum(np.maximum(np.abs(wx).max(axis=(1, 2)), np.abs(wy).max(axis=(1, 2))), 1e-300)
     info = dict(method=method, iterations=iters, residual=res, history=np.asarray(history),
-                stick_residual=stick_res, slip_direction_residual=slip_res, bound_residual=bound_res,
-                slip_upwind=np.stack([sux, suy], axis=-1) * V[:, None, None, None])
+                stick_residual=f["stick_max"] / wscale, slip_direction_residual=f["slip_max"] / gs,
+                bound_residual=f["bound_max"] / gs, slip_upwind=f["slip_upwind"])
     info.update(extra)
     return PatchSolution(
-        patch=patch, creepage=creep, V=V, qx=px, qy=py, sx=sx, sy=sy, slip=flag, Fx=Fx, Fy=Fy, Mz=Mz,
-        stick_fraction=stick, power_density=power, info=info,
+        patch=patch, creepage=creep, V=V, qx=px, qy=py, sx=f["sx"], sy=f["sy"], slip=f["flag"], Fx=Fx, Fy=Fy,
+        Mz=Mz, stick_fraction=stick, power_density=f["power"], info=info,
     )
 
 

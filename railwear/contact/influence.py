@@ -285,6 +285,7 @@ class DeviceRollingPlan:
                   outputs=[self.kxx, self.kyy, self.kxy], device=dev)
         del kab, kc
         self.count = 0
+        self.final = None          # set by the device solver: its final state (device arrays)
 
     def _rows(self, kern, src, dst, inverse):
         shp = src.shape
