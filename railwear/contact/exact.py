@@ -937,7 +937,9 @@ def exact(patch_or_geometry, creepage, *, mu, G=8.203e10, nu=0.28, V=1.0, normal
         scipy.fft products on the host, the preconditioner march as a Warp
         kernel; "numpy": the same march vectorised in numpy (benchmark
         baseline); "device": everything on the Warp device (tile-FFT products,
-        Warp GMRES kernels; also runs, slowly, on the CPU device).
+        Warp GMRES kernels, the solution's fields; also runs, slowly, on the
+        CPU device). On a GPU the first call at a new grid size compiles its
+        tile FFTs (about 10 s with cuFFTDx; cached on disk by Warp after that).
     device : Warp device for the element-wise march (None = Warp's default).
     """
     _check_elastic(G, nu)
