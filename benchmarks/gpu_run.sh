@@ -41,6 +41,10 @@ exact() {  # the exact solver alone: its tests, profile, Nsight sample of the ma
     python3 benchmarks/profile_exact.py --device cuda:0 --batches 256 --no-timing --no-warmup
   step bench_exact 200 python3 benchmarks/bench_exact.py --device cuda:0
 }
+exactlean() {  # the exact solver's tests and profile only (a short device session)
+  step tests_exact 200 python3 -m pytest -q -p no:cacheprovider tests/test_exact.py tests/test_cuda.py
+  step profile_exact 150 python3 benchmarks/profile_exact.py --device cuda:0 --batches 256,512
+}
 suite() {  # the whole suite with CUDA as Warp's default device (needs dask: pip-install its wheels first)
   step suite 450 python3 -m pytest -n 8 -q -p no:cacheprovider tests
 }
