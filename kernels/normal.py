@@ -423,9 +423,9 @@ def jacobian_elements(
 
 
 @wp.kernel
-def multi_dot(V: wp.array3d(dtype=wp.float64), w: wp.array2d(dtype=wp.float64), col: int, S: int,
+def multi_dot(V: wp.array3d(dtype=wp.float64), w: wp.array2d(dtype=wp.float64), S: int,
               h: wp.array2d(dtype=wp.float64)):
-    """h[k, col + q] += partial sums of V[q, k, :] . w[k, :]; launch dim (n, nv, S):
+    """h[k, q] += partial sums of V[q, k, :] . w[k, :]; launch dim (n, nv, S):
     thread (k, q, s) sums the elements l = s, s + S, ... (neighbouring threads read
     neighbouring elements)."""
     k, q, s = wp.tid()
@@ -435,7 +435,7 @@ def multi_dot(V: wp.array3d(dtype=wp.float64), w: wp.array2d(dtype=wp.float64), 
     while l < L:
         a = a + V[q, k, l] * w[k, l]
         l = l + S
-    wp.atomic_add(h, k, col + q, a)
+    wp.atomic_add(h, k, q, a)
 
 
 @wp.kernel
@@ -456,11 +456,11 @@ def scale_rows(a: wp.array2d(dtype=wp.float64), f: wp.array(dtype=wp.float64), o
 
 
 @wp.kernel
-def normalize_rows(a: wp.array2d(dtype=wp.float64), sumsq: wp.array2d(dtype=wp.float64), col: int,
+def normalize_rows(a: wp.array2d(dtype=wp.float64), sumsq: wp.array2d(dtype=wp.float64),
                    out: wp.array2d(dtype=wp.float64)):
-    """out[k] = a[k] / sqrt(sumsq[k, col]) (0 where the norm is 0)."""
+    """out[k] = a[k] / sqrt(sumsq[k, 0]) (0 where the norm is 0)."""
     k, l = wp.tid()
-    q = sumsq[k, col]
+    q = sumsq[k, 0]
     f = wp.float64(0.0)
     if q > wp.float64(0.0):
         f = wp.float64(1.0) / wp.sqrt(q)

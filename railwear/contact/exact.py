@@ -481,6 +481,21 @@ def _gmres(matvec, precond, b, x0, rtol, m, max_restarts):
     return x, its, rel
 
 
+def _element_inputs(x, y, pn, creep, mu, D):
+    """Per-element data of both tangential solvers: contact mask, rigid slip
+    ``(wx, wy) = (xi - phi y, eta + phi x)``, traction bound ``g = mu pn``, its
+    per-patch maximum, and the element scaling ``r = 2/(Dxx + Dyy)`` of the
+    Coulomb residual (D: the near-field diagonal, (n, 2))."""
+    inside = pn > 0.0
+    xi, eta, phi = creep[:, 0], creep[:, 1], creep[:, 2]
+    wx = np.broadcast_to(xi[:, None, None] - phi[:, None, None] * y[:, None, :], pn.shape).copy()
+    wy = np.broadcast_to(eta[:, None, None] + phi[:, None, None] * x[:, :, None], pn.shape).copy()
+    g = mu[:, None, None] * pn
+    gscale = np.maximum(g.max(axis=(1, 2)), 1e-300)
+    rr = np.broadcast_to((2.0 / (D[:, 0] + D[:, 1]))[:, None, None], pn.shape).copy()
+    return inside, wx, wy, g, gscale, rr
+
+
 def _solve_tangential(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_iter, gmres_m, device, backend="warp",
                       mode="rolling"):
     """Semi-smooth Newton (Alart-Curnier projection form) with preconditioned GMRES.
@@ -504,14 +519,8 @@ def _solve_tangential(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_iter, gmre
     if mode == "shift":
         D = K[:, 0].copy()                          # self-influence of the shift operator
         backend = "numpy"                           # (the Warp march kernel assumes rolling)
-    inside = pn > 0.0
+    inside, wx, wy, g, gscale, rr = _element_inputs(x, y, pn, creep, mu, D)
     op = _Operator(plan, dx, inside, mode)
-    xi, eta, phi = creep[:, 0], creep[:, 1], creep[:, 2]
-    wx = np.broadcast_to(xi[:, None, None] - phi[:, None, None] * y[:, None, :], pn.shape).copy()
-    wy = np.broadcast_to(eta[:, None, None] + phi[:, None, None] * x[:, :, None], pn.shape).copy()
-    g = mu[:, None, None] * pn
-    gscale = np.maximum(g.max(axis=(1, 2)), 1e-300)
-    rr = np.broadcast_to((2.0 / (D[:, 0] + D[:, 1]))[:, None, None], pn.shape).copy()
     shp = (n, 2, nx, ny)
     L = 2 * nx * ny
 
@@ -666,13 +675,7 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
     nub = np.broadcast_to(np.asarray(nu, dtype=np.float64), (n,))[:, None]
     _, kxx, kyy, _ = influence_coefficients(np.array([[0, 1]]), 0, dx[:, None], dy[:, None], Gb, nub)
     D = np.stack([kxx[:, 0] - kxx[:, 1], kyy[:, 0] - kyy[:, 1]], axis=1) / dx[:, None]
-    inside = pn > 0.0
-    xi, eta, phi = creep[:, 0], creep[:, 1], creep[:, 2]
-    wx = np.broadcast_to(xi[:, None, None] - phi[:, None, None] * y[:, None, :], pn.shape).copy()
-    wy = np.broadcast_to(eta[:, None, None] + phi[:, None, None] * x[:, :, None], pn.shape).copy()
-    g = mu[:, None, None] * pn
-    gscale = np.maximum(g.max(axis=(1, 2)), 1e-300)
-    rr = np.broadcast_to((2.0 / (D[:, 0] + D[:, 1]))[:, None, None], pn.shape).copy()
+    inside, wx, wy, g, gscale, rr = _element_inputs(x, y, pn, creep, mu, D)
 
     def arr(a, dt=f64):
         return wp.array(np.ascontiguousarray(a), dtype=dt, device=dev)
@@ -707,8 +710,8 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
         wp.launch(kn.strip_norms, dim=(n, ny), inputs=[v4(Fd)], outputs=[sumsq, fmax], device=dev)
         return np.sqrt(sumsq.numpy()), fmax.numpy().max(axis=1) / gscale
 
-    def dots(Vs, nv, vec, out, col=0):
-        wp.launch(kn.multi_dot, dim=(n, nv, nseg), inputs=[Vs, vec, col, nseg], outputs=[out], device=dev)
+    def dots(Vs, nv, vec, out):
+        wp.launch(kn.multi_dot, dim=(n, nv, nseg), inputs=[Vs, vec, nseg], outputs=[out], device=dev)
 
     def per_patch(a):
         vec_w.assign(np.ascontiguousarray(a, dtype=np.float64))
@@ -752,7 +755,7 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
             dots(V, k + 1, w, hb[1])
             wp.launch(kn.multi_axpy, dim=(n, L), inputs=[V, hb[1], k + 1, f64(-1.0)], outputs=[w], device=dev)
             dots(w3, 1, w, hb[2])
-            wp.launch(kn.normalize_rows, dim=(n, L), inputs=[w, hb[2], 0], outputs=[V[k + 1]], device=dev)
+            wp.launch(kn.normalize_rows, dim=(n, L), inputs=[w, hb[2]], outputs=[V[k + 1]], device=dev)
             hh = hb.numpy()
             H[:, : k + 1, k] = hh[0, :, : k + 1] + hh[1, :, : k + 1]
             H[:, k + 1, k] = np.sqrt(np.maximum(hh[2, :, 0], 0.0))
@@ -792,16 +795,14 @@ def _solve_tangential_device(x, y, dx, dy, pn, creep, mu, G, nu, *, tol, max_ite
 
 def _slip_fields_host(patch, pn, V, mu, plan, px, py, flag, wx, wy, wy_c):
     """Slip velocities, power density, forces and the residual checks of the final
-    tractions (host arrays; ``plan`` a ConvolutionPlan)."""
-    dx, dy = patch.dx, patch.dy
+    tractions (host arrays; ``plan`` a ConvolutionPlan; ``flag`` the slip area)."""
     inside = pn > 0.0
     ux, uy = plan.tangential(px, py)
-    inv = (1.0 / dx)[:, None, None]
+    inv = (1.0 / patch.dx)[:, None, None]
     sux = wx + (ux[:, 1:-1] - ux[:, 2:]) * inv          # upwind slip (the discretised problem)
     suy = wy + (uy[:, 1:-1] - uy[:, 2:]) * inv
     scx = wx + (ux[:, :-2] - ux[:, 2:]) * (0.5 * inv)    # centred slip at the element centre
     scy = wy_c + (uy[:, :-2] - uy[:, 2:]) * (0.5 * inv)
-    flag = flag & inside
     Vb = V[:, None, None]
     # centred slip inside the contact; where its pairing with the traction would give a
     # (tiny, O(dx)) negative power -- stick cells, or slip cells beside the stick zone --
@@ -814,7 +815,7 @@ def _slip_fields_host(patch, pn, V, mu, plan, px, py, flag, wx, wy, wy_c):
     dirx = px + g * sux / np.where(smag > 0, smag, 1.0)
     diry = py + g * suy / np.where(smag > 0, smag, 1.0)
     return dict(
-        sx=sx, sy=sy, power=-(px * sx + py * sy), flag=flag,
+        sx=sx, sy=sy, power=-(px * sx + py * sy),
         slip_upwind=np.stack([sux, suy], axis=-1) * V[:, None, None, None],
         sums=np.stack([px.sum(axis=(1, 2)), py.sum(axis=(1, 2)),
                        (patch.x[:, :, None] * py - patch.y[:, None, :] * px).sum(axis=(1, 2))], axis=1),
@@ -837,8 +838,7 @@ def _slip_fields_device(patch, V, plan, wy_c):
     def arr(a):
         return wp.array(np.ascontiguousarray(a, dtype=np.float64), dtype=wp.float64, device=dev)
 
-    ones = wp.full((n, nx, ny), 1, dtype=wp.int32, device=dev)
-    cb = plan.apply(st["p"], ones, full=True)
+    cb = plan.field_rows(st["p"])
     s = wp.zeros((n, 2, nx, ny), dtype=wp.float64, device=dev)
     sup = wp.zeros((n, 2, nx, ny), dtype=wp.float64, device=dev)
     power = wp.zeros((n, nx, ny), dtype=wp.float64, device=dev)
@@ -848,9 +848,8 @@ def _slip_fields_device(patch, V, plan, wy_c):
                       arr(V), arr(patch.x), arr(patch.y)],
               outputs=[s, power, sup, part], device=dev)
     s, sup, pw, part = s.numpy(), sup.numpy(), power.numpy(), part.numpy()
-    flag = (st["state"].numpy() == 2) & (st["inside"].numpy() != 0)
     return dict(
-        sx=s[:, 0], sy=s[:, 1], power=pw, flag=flag, slip_upwind=np.moveaxis(sup, 1, -1),
+        sx=s[:, 0], sy=s[:, 1], power=pw, slip_upwind=np.moveaxis(sup, 1, -1),
         sums=part[:, :, :3].sum(axis=1), n_inside=np.rint(part[:, :, 3].sum(axis=1)).astype(np.int64),
         n_stick=np.rint(part[:, :, 4].sum(axis=1)).astype(np.int64), stick_max=part[:, :, 5].max(axis=1),
         slip_max=part[:, :, 6].max(axis=1), bound_max=np.maximum(part[:, :, 7].max(axis=1), 0.0),
@@ -859,6 +858,7 @@ def _slip_fields_device(patch, V, plan, wy_c):
 
 def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx, wy, method, extra, wy_c=None):
     wy_c = wy if wy_c is None else wy_c
+    flag = flag & (pn > 0.0)
     if getattr(plan, "final", None) is not None:
         f = _slip_fields_device(patch, V, plan, wy_c)
     else:
@@ -874,7 +874,7 @@ def _finish(patch, pn, creep, V, mu, plan, px, py, flag, iters, res, history, wx
                 bound_residual=f["bound_max"] / gs, slip_upwind=f["slip_upwind"])
     info.update(extra)
     return PatchSolution(
-        patch=patch, creepage=creep, V=V, qx=px, qy=py, sx=f["sx"], sy=f["sy"], slip=f["flag"], Fx=Fx, Fy=Fy,
+        patch=patch, creepage=creep, V=V, qx=px, qy=py, sx=f["sx"], sy=f["sy"], slip=flag, Fx=Fx, Fy=Fy,
         Mz=Mz, stick_fraction=stick, power_density=f["power"], info=info,
     )
 

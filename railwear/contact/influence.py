@@ -320,6 +320,12 @@ class DeviceRollingPlan:
         self._rows(self.fft_y, self.cb, self.cb, 1)
         return self.cb
 
+    def field_rows(self, v4):
+        """All field rows (x index -1 .. nx) of the unmasked tractions ``v4``
+        (n, 2, nx, ny) (device array): ``self.cb``, as :meth:`apply` leaves it."""
+        ones = self.wp.full((self.n, self.nx, self.ny), 1, dtype=self.wp.int32, device=self.dev)
+        return self.apply(v4, ones, full=True)
+
     def tangential(self, px, py):
         """Tangential displacements ``(u_x, u_y)`` [m], each (n, nx + 2, ny) on the
         field rows x index -1 .. nx, of tractions (n, nx, ny) [Pa] (host arrays):
@@ -327,6 +333,5 @@ class DeviceRollingPlan:
         wp = self.wp
         v = wp.array(np.ascontiguousarray(np.stack([px, py], axis=1), dtype=np.float64), dtype=wp.float64,
                      device=self.dev)
-        ones = wp.full((self.n, self.nx, self.ny), 1, dtype=wp.int32, device=self.dev)
-        cb = self.apply(v, ones, full=True).numpy()[:, :, : self.ny]
+        cb = self.field_rows(v).numpy()[:, :, : self.ny]
         return cb[..., 0].copy(), cb[..., 1].copy()
