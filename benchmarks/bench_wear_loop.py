@@ -16,7 +16,14 @@ against the default ``normal="hertz"``, ``tangential="fastsim"`` (the fused kern
 two mixed pairs, in the same process on the same run (the trajectory does not depend on the
 patch solver): wall time of each and the ratios to the baseline.
 
-    python benchmarks/bench_wear_loop.py [--parts fused,nonhertz] [--ensemble 64] [--device cpu]
+Part ``normal`` (``--parts normal``; also run by ``nonhertz``): the numerical patches of that
+run (the calls of ``numerical_patches`` made by ``mean_wear_power(normal="numerical")``,
+recorded and replayed) by the numpy backend and by the device backend on ``--device`` (the
+gaps and the normal problem's Warp tile FFTs and CG kernels there), in the same process: wall
+time of each, the part of it spent building the gaps (``profile_gap``) and in the normal
+problem, the ratio numpy / device and the largest pressure difference.
+
+    python benchmarks/bench_wear_loop.py [--parts fused,nonhertz,normal] [--ensemble 64] [--device cpu]
                                          [--law archard_kth] [--window 0.25]
 """
 
@@ -38,7 +45,7 @@ def main(argv=None):
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--law", default="archard_kth", choices=("energy", "archard_kth", "usfd"))
     ap.add_argument("--speed", type=float, default=None, help="speed [m/s] (default 1.15 x linear critical)")
-    ap.add_argument("--parts", default="fused,nonhertz", help="comma-separated: fused, nonhertz")
+    ap.add_argument("--parts", default="fused,nonhertz", help="comma-separated: fused, nonhertz, normal")
     ap.add_argument("--window", type=float, default=0.25, help="averaging window [s] of the nonhertz part")
     args = ap.parse_args(argv)
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
@@ -51,8 +58,10 @@ def main(argv=None):
     model = WheelsetModel(geo, WheelsetParams(), contact_law="she")
     V = args.speed if args.speed is not None else 1.15 * model.linear_critical_speed((5.0, 200.0))
     out = {"device": args.device, "V": V}
-    if "nonhertz" in parts:
-        out["nonhertz"] = _nonhertz(model, V, args.window)
+    if "nonhertz" in parts or "normal" in parts:
+        if "nonhertz" in parts:
+            out["nonhertz"] = _nonhertz(model, V, args.window)
+        out["normal_backends"] = _normal_backends(model, V, args.window, args.device)
     if "fused" in parts:
         out.update(_fused(model, V, args))
     print(json.dumps(out))
@@ -92,6 +101,97 @@ def _nonhertz(model, V, window):
     for name in res:
         out[name]["rel_L2_to_hertz_fastsim"] = float(np.linalg.norm(res[name].power - ref) / np.linalg.norm(ref))
     print(f"numerical + exact / hertz + fastsim: {out['numerical+exact']['ratio_to_hertz_fastsim']:.1f}x", flush=True)
+    return out
+
+
+class _recording:
+    """Record the arguments of the wear loop's calls of ``numerical_patches`` (into ``calls``)."""
+
+    def __init__(self, calls):
+        self.calls = calls
+
+    def __enter__(self):
+        from railwear.wear import sampling
+
+        self.orig = orig = sampling.numerical_patches
+
+        def rec(*a, **kw):
+            self.calls.append((a, kw))
+            return orig(*a, **kw)
+
+        sampling.numerical_patches = rec
+        return self
+
+    def __exit__(self, *exc):
+        from railwear.wear import sampling
+
+        sampling.numerical_patches = self.orig
+
+
+def _normal_backends(model, V, window, device):
+    """The recorded numerical patches of one run replayed on the normal problem's numpy and
+    device backends (gap construction and solve timed apart), same process."""
+    import warnings
+
+    from railwear import ContactWarning
+    from railwear._warp import synchronize
+    from railwear.contact import numerical as num
+    from railwear.wear import mean_wear_power, sampling
+
+    calls = []                          # the patches of a numerical + fastsim run
+    kw = dict(averaging="fixed", t_transient=0.5, t_chunk=window, t_max=window, dt_sample=5e-4, nx=16, ny=16)
+    with _recording(calls), warnings.catch_warnings():
+        warnings.simplefilter("ignore", ContactWarning)
+        mean_wear_power(model, V, normal="numerical", tangential="fastsim", **kw)
+    spent = {"gap": 0.0, "solve": 0.0}
+    orig_gap, orig_solve = num.profile_gap, num.normal_problem
+
+    def timed(key, f):
+        def g(*a, **kw):
+            t0 = time.perf_counter()
+            r = f(*a, **kw)
+            if key == "solve":
+                synchronize(kw.get("device"))
+            spent[key] += time.perf_counter() - t0
+            return r
+        return g
+
+    def replay(backend):
+        spent.update(gap=0.0, solve=0.0)
+        res = []
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ContactWarning)
+            for a, kw in calls:
+                res.append(num.numerical_patches(*a, **dict(kw, backend=backend, device=device)))
+        return time.perf_counter() - t0, dict(spent), res
+
+    num.profile_gap, num.normal_problem = timed("gap", orig_gap), timed("solve", orig_solve)
+    try:
+        a, kw = calls[0]
+        for backend in ("numpy", "device"):     # warm-up: compile the kernels and tile FFTs of the grid size
+            num.numerical_patches(*[v[:2] if np.ndim(v) else v for v in a],
+                                  **{k: (v[:2] if np.ndim(v) else v) for k, v in kw.items()}, backend=backend,
+                                  device=device)
+        out = {"device": device, "tol": sampling.NORMAL_TOL, "calls": len(calls),
+               "n_patches": int(sum(np.size(a[2]) for a, _ in calls))}
+        res = {}
+        for backend in ("numpy", "device"):
+            wall, sp, res[backend] = replay(backend)
+            out[backend] = {"wall_s": wall, "gap_s": sp["gap"], "solve_s": sp["solve"],
+                            "iterations_mean": float(np.mean(np.concatenate([r.normal.iterations for r in
+                                                                             res[backend]])))}
+            print(f"normal problem, {backend:6s} backend: wall {wall:7.2f} s (gaps {sp['gap']:.2f} s, "
+                  f"solve {sp['solve']:.2f} s; {out['n_patches']} patches in {len(calls)} calls)", flush=True)
+    finally:
+        num.profile_gap, num.normal_problem = orig_gap, orig_solve
+    dp = max(float(np.max(np.abs(r1.patch.pressure - r2.patch.pressure)) / float(np.max(r1.patch.pressure)))
+             for r1, r2 in zip(res["numpy"], res["device"]))
+    out["max_rel_pressure_difference"] = dp
+    out["ratio_numpy_to_device"] = out["numpy"]["wall_s"] / out["device"]["wall_s"]
+    out["solve_ratio_numpy_to_device"] = out["numpy"]["solve_s"] / out["device"]["solve_s"]
+    print(f"numpy / device: {out['ratio_numpy_to_device']:.2f}x wall, {out['solve_ratio_numpy_to_device']:.2f}x "
+          f"solve; max pressure difference {dp:.2g} of the peak", flush=True)
     return out
 
 

@@ -14,6 +14,9 @@
 #   devstudy / devbatch  the two halves of devices, each inside one device call's 600 s
 #   devices the CUDA tests of every stage, the default study (`railwear run`) on cuda:0 and on the
 #           host CPU compared (benchmarks/compare_studies.py), and the batched dynamics on cuda:0
+#   devnonhertz  the normal problem's device path (its tests, bench_wear_loop.py --parts normal) and
+#           the default study at 10 km with normal = "numerical", tangential = "exact" against
+#           hertz + fastsim, both on cuda:0, compared (one device call of at most ~500 s)
 # Each step has its own time limit and log under $OUT; later steps run even
 # when an earlier one fails or times out.
 set -u
@@ -83,6 +86,23 @@ stages() {
     --device cuda:0 --out /tmp/study_cuda
   step study_cpu 150 python3 benchmarks/bench_study.py --skip-synthetic --no-progress \
     --device cpu --out /tmp/study_cpu
+}
+devnonhertz() {  # the non-Hertzian patches on cuda:0: device normal problem, numerical + exact vs hertz + fastsim
+  step tests_normal_device 100 python3 -P -m pytest -q -p no:cacheprovider tests/test_normal_device.py
+  step bench_normal 100 python3 benchmarks/bench_wear_loop.py --device cuda:0 --parts normal
+  local d=/tmp/railwear-nonhertz
+  mkdir -p "$d"
+  python3 -P -m railwear.cli run --print-config | sed -e 's/^distance = .*/distance = 10.0/' \
+    -e 's/^figures = true/figures = false/' -e 's/^stage_figures = true/stage_figures = false/' > "$d/hertz_fastsim.toml"
+  sed -e 's/^normal = "hertz"/normal = "numerical"/' -e 's/^tangential = "fastsim"/tangential = "exact"/' \
+    "$d/hertz_fastsim.toml" > "$d/numerical_exact.toml"
+  step study_hertz_fastsim 50 python3 -P -m railwear.cli run "$d/hertz_fastsim.toml" --device cuda:0 --out "$d/hf" \
+    --overwrite --no-progress
+  step study_numerical_exact 220 python3 -P -m railwear.cli run "$d/numerical_exact.toml" --device cuda:0 \
+    --out "$d/ne" --overwrite --no-progress
+  step compare_nonhertz 15 python3 benchmarks/compare_studies.py "$d/hf/study.h5" "$d/ne/study.h5"
+  cp "$d/hf/timings.json" "$OUT/timings_hertz_fastsim.json" 2>/dev/null
+  cp "$d/ne/timings.json" "$OUT/timings_numerical_exact.json" 2>/dev/null
 }
 { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv; echo "commit ${COMMIT:-unknown}"; } \
   >> "$OUT/summary.log" 2>&1

@@ -14,6 +14,12 @@
   ``multi_axpy``, ``scale_rows``, ``normalize_rows``, ``axpy_rows``,
   ``select_rows``); ``slip_fields`` (the solution's slip, power density and
   checks, per strip).
+* normal problem on the device: ``normal_influence_pad``, ``normal_spectrum``
+  (the real spectrum of Knn, built on the device), ``pack_pressure``,
+  ``scale_spectrum`` (its DC-FFT product, with the row FFTs and tile transposes
+  above), and the Polonsky-Keer CG steps ``ncg_gap``, ``ncg_center``,
+  ``ncg_direction``, ``ncg_step_sums``, ``ncg_update``, ``ncg_scale``,
+  ``ncg_finish`` (one thread per strip, per-patch sums by atomic adds).
 """
 
 import warp as wp
@@ -571,3 +577,400 @@ def slip_fields(
     part[k, j, 5] = m5
     part[k, j, 6] = m6
     part[k, j, 7] = m7
+
+
+# ---------------------------------------------------------------------------
+# the normal problem on the device: DC-FFT product of Knn (tile FFTs, the row
+# transforms and tile transposes above) and the Polonsky-Keer CG steps
+# ---------------------------------------------------------------------------
+@wp.kernel
+def normal_influence_pad(
+    dx: wp.array(dtype=wp.float64),
+    dy: wp.array(dtype=wp.float64),
+    G: wp.array(dtype=wp.float64),
+    nu: wp.array(dtype=wp.float64),
+    nx: int,
+    ny: int,
+    kn: wp.array3d(dtype=wp.vec2d),
+):
+    """The normal influence kernel Knn = (1-nu)/(pi G) I1 [m/Pa] on the zero-padded (n, Px, Py)
+    grid of the DC-FFT (offsets -(nx-1)..nx-1 along x, -(ny-1)..ny-1 along y, wrapped), as
+    (Knn, 0); I1 the element integral of 1/rho (railwear.contact.exact.influence)."""
+    k, i, j = wp.tid()
+    px = kn.shape[1]
+    py = kn.shape[2]
+    mx = i
+    if i > nx - 1:
+        mx = i - px
+    my = j
+    if j > ny - 1:
+        my = j - py
+    knn = wp.float64(0.0)
+    if mx >= -(nx - 1) and my >= -(ny - 1):
+        hx = wp.float64(0.5) * dx[k]
+        hy = wp.float64(0.5) * dy[k]
+        x = wp.float64(mx) * dx[k]
+        y = wp.float64(my) * dy[k]
+        i1 = wp.float64(0.0)
+        for cx in range(2):
+            sx = wp.float64(1.0 - 2.0 * float(cx))
+            X = x + sx * hx
+            for cy in range(2):
+                sy = wp.float64(1.0 - 2.0 * float(cy))
+                Y = y + sy * hy
+                i1 = i1 + sx * sy * (_xasinh(Y, X) + _xasinh(X, Y))
+        knn = (wp.float64(1.0) - nu[k]) / (wp.float64(3.141592653589793) * G[k]) * i1
+    kn[k, i, j] = wp.vec2d(knn, wp.float64(0.0))
+
+
+@wp.kernel
+def normal_spectrum(s: wp.array3d(dtype=wp.vec2d), scale: wp.float64, knn: wp.array3d(dtype=wp.float64)):
+    """knn = Re(s) * scale: the real spectrum of the even kernel Knn on the transposed
+    (n, Py, Px) grid, times the inverse transform's 1/(Px Py)."""
+    k, a, b = wp.tid()
+    knn[k, a, b] = s[k, a, b][0] * scale
+
+
+@wp.kernel
+def pack_pressure(p: wp.array3d(dtype=wp.float64), c: wp.array3d(dtype=wp.vec2d)):
+    """c (n, nx, Py) = (p, 0), zero for y indices >= ny."""
+    k, i, j = wp.tid()
+    a = wp.float64(0.0)
+    if j < p.shape[2]:
+        a = p[k, i, j]
+    c[k, i, j] = wp.vec2d(a, wp.float64(0.0))
+
+
+@wp.kernel
+def scale_spectrum(knn: wp.array3d(dtype=wp.float64), s: wp.array3d(dtype=wp.vec2d)):
+    """s *= knn (the real spectrum of the normal kernel), in place."""
+    k, a, b = wp.tid()
+    s[k, a, b] = s[k, a, b] * knn[k, a, b]
+
+
+# Per-patch scalars of the CG (sc, (n, NCG_SC)) and sums of one iteration (acc, (n, NCG_ACC)).
+# sc: 0 N or approach, 1 cell area, 2 previous sum of gap^2, 3 conjugate flag, 4 active, 5 eps, 6 iterations
+# acc: 0 contact cells, 1 sum gap, 2 sum gap^2, 3 sum r, 4 sum r t, 5 sum gap t, 6 sum t, 7 sum p (before
+# the force scaling), 8 overlap cells, 9 sum |p - p_old|, 10 sum p
+NCG_SC = wp.constant(8)
+NCG_ACC = wp.constant(12)
+
+
+@wp.kernel
+def ncg_gap(
+    c: wp.array3d(dtype=wp.vec2d),
+    hs: wp.array3d(dtype=wp.float64),
+    p: wp.array3d(dtype=wp.float64),
+    sc: wp.array2d(dtype=wp.float64),
+    force: int,
+    g: wp.array3d(dtype=wp.float64),
+    acc: wp.array2d(dtype=wp.float64),
+):
+    """Gap g = u + h (minus the approach when it is prescribed), u = Re(c) the product's
+    field; sums over the contact (p > 0) of the cells and of g. One thread per strip."""
+    k, j = wp.tid()
+    if sc[k, 4] == wp.float64(0.0):
+        return
+    shift = wp.float64(0.0)
+    if force == 0:
+        shift = sc[k, 0]
+    n_c = wp.float64(0.0)
+    s_g = wp.float64(0.0)
+    for i in range(p.shape[1]):
+        gi = c[k, i, j][0] + hs[k, i, j] - shift
+        g[k, i, j] = gi
+        if p[k, i, j] > wp.float64(0.0):
+            n_c = n_c + wp.float64(1.0)
+            s_g = s_g + gi
+    wp.atomic_add(acc, k, 0, n_c)
+    wp.atomic_add(acc, k, 1, s_g)
+
+
+@wp.kernel
+def ncg_center(
+    p: wp.array3d(dtype=wp.float64),
+    sc: wp.array2d(dtype=wp.float64),
+    force: int,
+    g: wp.array3d(dtype=wp.float64),
+    acc: wp.array2d(dtype=wp.float64),
+):
+    """Force mode: g -= mean of g on the contact (the unknown approach); sum of g^2 on the contact."""
+    k, j = wp.tid()
+    if sc[k, 4] == wp.float64(0.0):
+        return
+    gbar = wp.float64(0.0)
+    if force != 0:
+        gbar = acc[k, 1] / wp.max(acc[k, 0], wp.float64(1.0))
+    s = wp.float64(0.0)
+    for i in range(p.shape[1]):
+        gi = g[k, i, j] - gbar
+        g[k, i, j] = gi
+        if p[k, i, j] > wp.float64(0.0):
+            s = s + gi * gi
+    wp.atomic_add(acc, k, 2, s)
+
+
+@wp.kernel
+def ncg_direction(
+    p: wp.array3d(dtype=wp.float64),
+    g: wp.array3d(dtype=wp.float64),
+    sc: wp.array2d(dtype=wp.float64),
+    acc: wp.array2d(dtype=wp.float64),
+    t: wp.array3d(dtype=wp.float64),
+):
+    """Conjugate direction t = g + beta t on the contact (0 outside), beta = G_new/G_old
+    where the previous step added no overlap cells (else 0)."""
+    k, j = wp.tid()
+    if sc[k, 4] == wp.float64(0.0):
+        return
+    beta = wp.float64(0.0)
+    if sc[k, 3] != wp.float64(0.0):
+        go = sc[k, 2]
+        if go <= wp.float64(0.0):
+            go = wp.float64(1.0)
+        beta = acc[k, 2] / go
+    for i in range(p.shape[1]):
+        ti = wp.float64(0.0)
+        if p[k, i, j] > wp.float64(0.0):
+            ti = g[k, i, j] + beta * t[k, i, j]
+        t[k, i, j] = ti
+
+
+@wp.kernel
+def ncg_step_sums(
+    c: wp.array3d(dtype=wp.vec2d),
+    p: wp.array3d(dtype=wp.float64),
+    g: wp.array3d(dtype=wp.float64),
+    t: wp.array3d(dtype=wp.float64),
+    sc: wp.array2d(dtype=wp.float64),
+    acc: wp.array2d(dtype=wp.float64),
+):
+    """Sums over the contact of r, r t, g t and t, r = Re(c) the product of t (the step length)."""
+    k, j = wp.tid()
+    if sc[k, 4] == wp.float64(0.0):
+        return
+    a3 = wp.float64(0.0)
+    a4 = wp.float64(0.0)
+    a5 = wp.float64(0.0)
+    a6 = wp.float64(0.0)
+    for i in range(p.shape[1]):
+        if p[k, i, j] > wp.float64(0.0):
+            r = c[k, i, j][0]
+            ti = t[k, i, j]
+            a3 = a3 + r
+            a4 = a4 + r * ti
+            a5 = a5 + g[k, i, j] * ti
+            a6 = a6 + ti
+    wp.atomic_add(acc, k, 3, a3)
+    wp.atomic_add(acc, k, 4, a4)
+    wp.atomic_add(acc, k, 5, a5)
+    wp.atomic_add(acc, k, 6, a6)
+
+
+@wp.func
+def _ncg_tau(acc: wp.array2d(dtype=wp.float64), k: int, force: int):
+    """Step length tau = sum(g t) / sum((r - rbar) t) on the contact (rbar = 0 with a prescribed approach)."""
+    den = acc[k, 4]
+    if force != 0:
+        den = den - acc[k, 3] / wp.max(acc[k, 0], wp.float64(1.0)) * acc[k, 6]
+    if den == wp.float64(0.0):
+        den = wp.float64(1.0)
+    return acc[k, 5] / den
+
+
+@wp.kernel
+def ncg_update(
+    g: wp.array3d(dtype=wp.float64),
+    t: wp.array3d(dtype=wp.float64),
+    sc: wp.array2d(dtype=wp.float64),
+    acc: wp.array2d(dtype=wp.float64),
+    force: int,
+    p: wp.array3d(dtype=wp.float64),
+    pold: wp.array3d(dtype=wp.float64),
+):
+    """p -= tau t on the contact, projected on p >= 0; cells outside it that overlap (p = 0,
+    g < 0) enter with -tau g. Sums of p and of the overlap cells."""
+    k, j = wp.tid()
+    if sc[k, 4] == wp.float64(0.0):
+        return
+    tau = _ncg_tau(acc, k, force)
+    sp = wp.float64(0.0)
+    nol = wp.float64(0.0)
+    for i in range(p.shape[1]):
+        pi = p[k, i, j]
+        pold[k, i, j] = pi
+        gi = g[k, i, j]
+        if pi > wp.float64(0.0):
+            pi = pi - tau * t[k, i, j]
+        pi = wp.max(pi, wp.float64(0.0))
+        if pi == wp.float64(0.0) and gi < wp.float64(0.0):
+            nol = nol + wp.float64(1.0)
+            pi = pi - tau * gi
+        p[k, i, j] = pi
+        sp = sp + pi
+    wp.atomic_add(acc, k, 7, sp)
+    wp.atomic_add(acc, k, 8, nol)
+
+
+@wp.kernel
+def ncg_scale(
+    sc: wp.array2d(dtype=wp.float64),
+    force: int,
+    pold: wp.array3d(dtype=wp.float64),
+    p: wp.array3d(dtype=wp.float64),
+    acc: wp.array2d(dtype=wp.float64),
+):
+    """Force mode: p scaled to carry N; sums of |p - p_old| and of p."""
+    k, j = wp.tid()
+    if sc[k, 4] == wp.float64(0.0):
+        return
+    f = wp.float64(1.0)
+    if force != 0:
+        f = sc[k, 0] / (acc[k, 7] * sc[k, 1])
+    sd = wp.float64(0.0)
+    sp = wp.float64(0.0)
+    for i in range(p.shape[1]):
+        pi = p[k, i, j] * f
+        p[k, i, j] = pi
+        sd = sd + wp.abs(pi - pold[k, i, j])
+        sp = sp + pi
+    wp.atomic_add(acc, k, 9, sd)
+    wp.atomic_add(acc, k, 10, sp)
+
+
+@wp.kernel
+def ncg_finish(acc: wp.array2d(dtype=wp.float64), tol: wp.float64, sc: wp.array2d(dtype=wp.float64),
+               n_active: wp.array(dtype=wp.int32)):
+    """Per patch: eps = sum|p - p_old| / sum p, the iteration count, the CG memory (sum g^2,
+    conjugate flag) and the stopping test; counts the patches still active."""
+    k = wp.tid()
+    if sc[k, 4] == wp.float64(0.0):
+        return
+    eps = acc[k, 9] / wp.max(acc[k, 10], wp.float64(1.0e-300))
+    sc[k, 5] = eps
+    sc[k, 6] = sc[k, 6] + wp.float64(1.0)
+    sc[k, 2] = acc[k, 2]
+    sc[k, 3] = wp.float64(0.0)
+    if acc[k, 8] == wp.float64(0.0):
+        sc[k, 3] = wp.float64(1.0)
+    if eps > tol:
+        wp.atomic_add(n_active, 0, 1)
+    else:
+        sc[k, 4] = wp.float64(0.0)
+
+
+# ---------------------------------------------------------------------------
+# the gap of two profiles placed in contact (railwear.contact.numerical.profile_gap)
+# ---------------------------------------------------------------------------
+@wp.kernel
+def gap_curve(
+    yt: wp.array(dtype=wp.float64),
+    zt: wp.array(dtype=wp.float64),
+    dyt: wp.array(dtype=wp.float64),
+    dzt: wp.array(dtype=wp.float64),
+    L: wp.float64,
+    s0: wp.array(dtype=wp.float64),
+    frame: wp.array2d(dtype=wp.float64),
+    u: wp.array(dtype=wp.float64),
+    tt: wp.array2d(dtype=wp.float64),
+    nn: wp.array2d(dtype=wp.float64),
+    ends: wp.array2d(dtype=wp.float64),
+):
+    """One profile's polyline at the arc lengths s0[k] + u in the frame (point, unit tangent)
+    ``frame[k]`` of its contact point, made a graph over t: the run of increasing t through
+    the middle sample, t clipped to the run's ends (ends[k] = (lo, hi)) and non-decreasing
+    outside it; points beyond the profile's ends break the run. The same as ``_local`` and
+    ``_graph`` of railwear.contact.numerical. One thread per contact."""
+    k = wp.tid()
+    m = u.shape[0]
+    c = m // 2
+    M = yt.shape[0]
+    f = wp.float64(M - 1) / L
+    py = frame[k, 0]
+    pz = frame[k, 1]
+    ty = frame[k, 2]
+    tz = frame[k, 3]
+    for j in range(m):
+        s = s0[k] + u[j]
+        q = wp.min(wp.max(s, wp.float64(0.0)), L) * f
+        i = wp.min(int(q), M - 2)
+        w = q - wp.float64(i)
+        dy = yt[i] + w * dyt[i] - py
+        dz = zt[i] + w * dzt[i] - pz
+        tt[k, j] = dy * ty + dz * tz
+        nn[k, j] = dz * ty - dy * tz
+    # the breaks of the run: t not increasing, or a point beyond an end of the profile
+    bhi = int(m - 1)
+    j = int(c)
+    while j < m - 1:
+        sa = s0[k] + u[j]
+        sb = s0[k] + u[j + 1]
+        ok = tt[k, j + 1] > tt[k, j] and sa >= wp.float64(0.0) and sa <= L and sb >= wp.float64(0.0) and sb <= L
+        if not ok:
+            bhi = j
+            j = m
+        j = j + 1
+    blo = int(0)
+    j = int(c - 1)
+    while j >= 0:
+        sa = s0[k] + u[j]
+        sb = s0[k] + u[j + 1]
+        ok = tt[k, j + 1] > tt[k, j] and sa >= wp.float64(0.0) and sa <= L and sb >= wp.float64(0.0) and sb <= L
+        if not ok:
+            blo = j + 1
+            j = -1
+        j = j - 1
+    lo = tt[k, blo]
+    hi = tt[k, bhi]
+    run = wp.float64(lo)
+    for j in range(m):
+        v = tt[k, j]
+        if j < blo:
+            v = lo
+        elif j > bhi:
+            v = hi
+        else:
+            v = wp.min(wp.max(v, lo), hi)
+        run = wp.max(run, v)
+        tt[k, j] = run
+    ends[k, 0] = lo
+    ends[k, 1] = hi
+
+
+@wp.func
+def _row_interp(x: wp.float64, t: wp.array2d(dtype=wp.float64), n: wp.array2d(dtype=wp.float64), k: int):
+    """n(x) by linear interpolation in row k of the non-decreasing t (x inside the row's range)."""
+    m = t.shape[1]
+    a = int(0)
+    b = int(m - 1)
+    if x >= t[k, b]:
+        return n[k, b]
+    while b - a > 1:
+        h = (a + b) // 2
+        if t[k, h] <= x:
+            a = h
+        else:
+            b = h
+    return n[k, a] + (n[k, b] - n[k, a]) / (t[k, b] - t[k, a]) * (x - t[k, a])
+
+
+@wp.kernel
+def gap_query(
+    tq: wp.array2d(dtype=wp.float64),
+    tw: wp.array2d(dtype=wp.float64),
+    nw: wp.array2d(dtype=wp.float64),
+    ew: wp.array2d(dtype=wp.float64),
+    tr: wp.array2d(dtype=wp.float64),
+    nr: wp.array2d(dtype=wp.float64),
+    er: wp.array2d(dtype=wp.float64),
+    far: wp.float64,
+    h: wp.array2d(dtype=wp.float64),
+):
+    """h = -(n_rail + n_wheel) at t = tq[k, j] from the two graphs; ``far`` outside the range
+    where both curves are graphs."""
+    k, j = wp.tid()
+    x = tq[k, j]
+    v = far
+    if x >= wp.max(ew[k, 0], er[k, 0]) and x <= wp.min(ew[k, 1], er[k, 1]):
+        v = -_row_interp(x, tr, nr, k) - _row_interp(x, tw, nw, k)
+    h[k, j] = v

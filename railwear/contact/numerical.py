@@ -6,8 +6,9 @@ numerical normal problem on it, batched.
   with a common tangent, ``t`` along that tangent;
 * :func:`numerical_patches` -- for a batch of contacts, the patch grid over the region the
   bodies can touch, the gap ``h(x, t) = h(t) + A x^2`` on it and the discretised normal
-  problem (:mod:`railwear.contact.exact.normal`, Polonsky-Keer CG, DC-FFT) pressed by
-  each contact's load: the pressure, contact area and approach of the actual (worn)
+  problem (:mod:`railwear.contact.exact.normal`, Polonsky-Keer CG, DC-FFT; on the host or,
+  ``backend="device"``, gaps and solves on a Warp device) pressed by each
+  contact's load: the pressure, contact area and approach of the actual (worn)
   profiles, with no Hertz assumption on the lateral shape (conformal and flat contacts,
   two contact points close together).
 
@@ -31,8 +32,9 @@ import weakref
 
 import numpy as np
 
+from .._warp import get_device, warp
 from ..errors import ContactError, ContactWarning, ParameterError
-from .exact.normal import NormalSolution, normal_problem
+from .exact.normal import NormalSolution, normal_backend, normal_problem
 from .hertz import hertz, hertz_curvatures
 from .material import elastic_constants
 from .patch import Patch
@@ -53,13 +55,14 @@ _tables = weakref.WeakKeyDictionary()
 
 
 def _curve_table(profile):
-    """(s, y, z) of a profile on a uniform arc-length grid of about :data:`_DS` (cached)."""
+    """(s, y, z, dy, dz) of a profile on a uniform arc-length grid of about :data:`_DS`, dy and dz
+    the differences to the next node (cached)."""
     tab = _tables.get(profile)
     if tab is None:
         L = float(profile.length)
         s = np.linspace(0.0, L, int(np.ceil(L / _DS)) + 1)
-        y, z = profile.at_s(s)
-        tab = (s, np.asarray(y, float), np.asarray(z, float))
+        y, z = (np.asarray(v, float) for v in profile.at_s(s))
+        tab = (s, y, z, np.append(np.diff(y), 0.0), np.append(np.diff(z), 0.0))
         _tables[profile] = tab
     return tab
 
@@ -74,16 +77,21 @@ def _local(profile, s0, u):
     """Tangent and normal coordinates (t, n) (n, m) of the profile points at ``s0 + u`` in the
     frame of the point ``s0``: t along the tangent (increasing arc length), n along the
     outward normal (toward the other body; n <= 0 where the surface curves away from it).
-    Points beyond the profile's ends are NaN."""
-    s_tab, y_tab, z_tab = _curve_table(profile)
+    Points beyond the profile's ends are NaN. Positions interpolated linearly in the uniform
+    table of :func:`_curve_table` (its node and weight computed, not searched)."""
+    s_tab, y_tab, z_tab, dy_tab, dz_tab = _curve_table(profile)
+    L = s_tab[-1]
     s = s0[:, None] + u
-    off = (s < s_tab[0]) | (s > s_tab[-1])
-    sc = np.clip(s, s_tab[0], s_tab[-1])
-    P = np.stack([np.interp(sc, s_tab, y_tab), np.interp(sc, s_tab, z_tab)], axis=-1)
+    off = (s < 0.0) | (s > L)
+    f = np.clip(s, 0.0, L) * ((s_tab.size - 1) / L)
+    i = np.minimum(f.astype(np.intp), s_tab.size - 2)
+    w = f - i
     P0, T0 = _frame(profile, s0)
-    d = P - P0[:, None, :]
-    t = d[..., 0] * T0[:, None, 0] + d[..., 1] * T0[:, None, 1]
-    n = -d[..., 0] * T0[:, None, 1] + d[..., 1] * T0[:, None, 0]     # outward normal (-tz, ty)
+    dy = y_tab[i] + w * dy_tab[i] - P0[:, 0:1]
+    dz = z_tab[i] + w * dz_tab[i] - P0[:, 1:2]
+    ty, tz = T0[:, 0:1], T0[:, 1:2]
+    t = dy * ty + dz * tz
+    n = dz * ty - dy * tz                                   # outward normal (-tz, ty)
     t[off] = np.nan
     return t, n
 
@@ -125,7 +133,7 @@ def _arg(v, name, n=None):
     return v
 
 
-def profile_gap(wheel, rail, s_wheel, s_rail, t):
+def profile_gap(wheel, rail, s_wheel, s_rail, t, *, device=None, backend=None):
     """Lateral undeformed distance [m] between a wheel and a rail profile touching at a contact point.
 
     Parameters
@@ -138,6 +146,12 @@ def profile_gap(wheel, rail, s_wheel, s_rail, t):
     t : (m,) or (n, m) [m]
         Lateral coordinates along the common tangent, from the contact point, positive
         toward increasing wheel arc length.
+    device : Warp device, optional
+        Device of the ``"device"`` backend (None: Warp's default device).
+    backend : {None, "numpy", "device"}
+        "numpy": on host arrays; "device": the polylines and the query on ``device``
+        (``kernels/exact.py``: ``gap_curve``, ``gap_query``; the same arithmetic, equal to
+        1e-11 m); None: "device" on a CUDA device, else "numpy".
 
     Returns
     -------
@@ -160,6 +174,8 @@ def profile_gap(wheel, rail, s_wheel, s_rail, t):
     # curvature x step^2 / 8 is below 1e-8 m for a 15 mm window on a 10 mm radius
     U = 1.25 * float(np.max(np.abs(t))) + 4.0 * _DS
     u = np.linspace(-U, U, _N_CURVE)[None, :]
+    if normal_backend(backend, device) == "device":
+        return _device_gap(wheel, rail, s_wheel, s_rail, t, u[0], device)
     tw, nw, lw, hw = _graph(*_local(wheel, s_wheel, u))
     tr, nr, lr, hr = _graph(*_local(rail, s_rail, u))
     # both profiles in the common contact frame: the tangents aligned (both run toward the
@@ -169,6 +185,39 @@ def profile_gap(wheel, rail, s_wheel, s_rail, t):
     h = -_interp_rows(t, tr, nr) - _interp_rows(t, tw, nw)
     out = (t < np.maximum(lw, lr)[:, None]) | (t > np.minimum(hw, hr)[:, None])
     return np.where(out, _FAR, h)
+
+
+_dev_tables = weakref.WeakKeyDictionary()
+
+
+def _device_gap(wheel, rail, s_wheel, s_rail, t, u, device):
+    """:func:`profile_gap`'s polylines, graphs and query on a Warp device (validated inputs)."""
+    from ..kernels import exact as kn
+
+    wp = warp()
+    dev = get_device(device)
+    n, q = t.shape
+
+    def arr(a):
+        return wp.array(np.ascontiguousarray(a, dtype=np.float64), dtype=wp.float64, device=dev)
+
+    ua = arr(u)
+    graphs = []
+    for profile, s0 in ((wheel, s_wheel), (rail, s_rail)):
+        per = _dev_tables.setdefault(profile, {})
+        if str(dev) not in per:
+            s_tab, *cols = _curve_table(profile)
+            per[str(dev)] = (float(s_tab[-1]), [arr(c) for c in cols])
+        L, cols = per[str(dev)]
+        P0, T0 = _frame(profile, s0)
+        tt, nn = (wp.zeros((n, u.size), dtype=wp.float64, device=dev) for _ in range(2))
+        ends = wp.zeros((n, 2), dtype=wp.float64, device=dev)
+        wp.launch(kn.gap_curve, dim=n, inputs=[*cols, L, arr(s0), arr(np.concatenate([P0, T0], axis=1)), ua],
+                  outputs=[tt, nn, ends], device=dev)
+        graphs.append((tt, nn, ends))
+    h = wp.zeros((n, q), dtype=wp.float64, device=dev)
+    wp.launch(kn.gap_query, dim=(n, q), inputs=[arr(t), *graphs[0], *graphs[1], _FAR], outputs=[h], device=dev)
+    return h.numpy()
 
 
 class NumericalPatches:
@@ -199,7 +248,7 @@ def _lateral_window(hl, ts, level, lo_bar, hi_bar, c):
 
 def numerical_patches(wheel, rail, s_wheel, s_rail, angle, radius, N, a, b, *, nx, ny, mirror=None,
                       neighbour_lo=None, neighbour_hi=None, G=None, nu=None, tol=1e-10, max_rounds=4,
-                      refine=True) -> NumericalPatches:
+                      refine=True, device=None, backend=None) -> NumericalPatches:
     """Patches of the numerical normal problem on the actual profiles, batched.
 
     For each contact the lateral window is the run around the contact point where the
@@ -228,6 +277,14 @@ def numerical_patches(wheel, rail, s_wheel, s_rail, angle, radius, N, a, b, *, n
         the two (default: none; NaN or inf: none on that side).
     G, nu : elastic constants [Pa], [-] (None: :data:`railwear.contact.STEEL`'s).
     tol : tolerance of the normal problem.
+    device : Warp device, optional
+        Device of the ``"device"`` backend (None: Warp's default device; the wear loop
+        passes its geometry's).
+    backend : {None, "numpy", "device"}
+        "numpy": gaps (:func:`profile_gap`) and normal problems
+        (:func:`railwear.contact.solve_normal`) on the host; "device": both on ``device``
+        (equal to the CG tolerance, ``tests/test_normal_device.py``); None: "device" on a
+        CUDA device, else "numpy". The window search stays on the host.
 
     Returns
     -------
@@ -235,7 +292,7 @@ def numerical_patches(wheel, rail, s_wheel, s_rail, angle, radius, N, a, b, *, n
 
     Raises
     ------
-    ParameterError  bad shapes or values.
+    ParameterError  bad shapes or values, an unknown backend or device.
     ContactError  a contact point pair at which the placed profiles cross or miss each other by
         more than ten Hertz approaches.
 
@@ -244,6 +301,8 @@ def numerical_patches(wheel, rail, s_wheel, s_rail, angle, radius, N, a, b, *, n
     ContactWarning  a contact that still reaches the grid's edge after ``max_rounds`` windows.
     """
     G, nu = elastic_constants(G, nu)
+    backend = normal_backend(backend, device)
+    dev = get_device(device) if backend == "device" else None
     s_wheel = _arg(s_wheel, "s_wheel")
     n = s_wheel.size
     s_rail, angle, radius, N, a, b = (_arg(v, nm, n) for v, nm in
@@ -266,14 +325,14 @@ def numerical_patches(wheel, rail, s_wheel, s_rail, angle, radius, N, a, b, *, n
     half = np.maximum(10.0 * b, 0.025)
     ts = np.linspace(-1.0, 1.0, _N_SEARCH)
     tq = ts[None, :] * half[:, None]
-    hl = profile_gap(wheel, rail, s_wheel, s_rail, tq)
+    hl = profile_gap(wheel, rail, s_wheel, s_rail, tq, device=dev, backend=backend)
     # a contact point pair interpolated between the nodes of a contact table is a contact
     # point only to the table's accuracy: the profiles placed at it may cross or miss each
     # other by a little. The gap is taken from its smallest value near the point (the true
     # contact point of that relative orientation), where the window search starts.
     lo_bar, hi_bar = _barriers(hl, ts * half[:, None], nb_lo, nb_hi)
     tl = np.linspace(-1.0, 1.0, 301)[None, :] * np.maximum(1.5 * b, 3e-3)[:, None]
-    hloc = profile_gap(wheel, rail, s_wheel, s_rail, tl)
+    hloc = profile_gap(wheel, rail, s_wheel, s_rail, tl, device=dev, backend=backend)
     own = (tl > lo_bar[:, None]) & (tl < hi_bar[:, None])       # on this contact's side of its neighbours
     own[:, 150] = True
     k = np.argmin(np.where(own, hloc, np.inf), axis=1)
@@ -292,13 +351,14 @@ def numerical_patches(wheel, rail, s_wheel, s_rail, angle, radius, N, a, b, *, n
     todo = np.arange(n)
     final, gap = {}, np.zeros((n, nx, ny))
     win = np.zeros((4, n))                                  # t_lo, t_hi, barrier at t_lo, at t_hi
+    solver = dict(G=G, nu=nu, tol=tol, device=dev, backend=backend)
     for _ in range(int(max_rounds)):
         lo_t, hi_t, h_lo, h_hi = _window(hl[todo], ts, half[todo], level[todo], lo_bar[todo], hi_bar[todo], c[todo],
                                          t_star[todo], b[todo])
         win[:, todo] = lo_t, hi_t, h_lo, h_hi
         hx = 1.1 * np.sqrt(level[todo] / Ax[todo])
         h, sol = _solve(wheel, rail, s_wheel[todo], s_rail[todo], h_off[todo], Ax[todo], N[todo], hx, lo_t, hi_t,
-                        nx, ny, mir[todo], G, nu, tol)
+                        nx, ny, mir[todo], solver)
         rounds[todo] += 1
         gap[todo] = h
         for f in NormalSolution.__dataclass_fields__:
@@ -319,8 +379,8 @@ def numerical_patches(wheel, rail, s_wheel, s_rail, angle, radius, N, a, b, *, n
     nsol = NormalSolution(**final)
     patch = _patch_of(nsol)
     if refine:
-        patch, nsol, gap = _refine(wheel, rail, s_wheel, s_rail, h_off, Ax, N, patch, nsol, gap, nx, ny, mir, G, nu,
-                                   tol, win)
+        patch, nsol, gap = _refine(wheel, rail, s_wheel, s_rail, h_off, Ax, N, patch, nsol, gap, nx, ny, mir, solver,
+                                   win)
     return NumericalPatches(patch, nsol, gap, np.pi * a * b, rounds)
 
 
@@ -373,12 +433,14 @@ def _grid(lo, hi, hx, nx, ny, mir):
     return x, t, y, dx, dy
 
 
-def _solve(wheel, rail, s_w, s_r, h_off, Ax, N, hx, lo, hi, nx, ny, mir, G, nu, tol):
+def _solve(wheel, rail, s_w, s_r, h_off, Ax, N, hx, lo, hi, nx, ny, mir, solver):
+    """The gaps on the windows' grids (host) and their normal problem (``solver``: G, nu, tol,
+    device, backend of :func:`normal_problem`)."""
     x, t, y, dx, dy = _grid(lo, hi, hx, nx, ny, mir)
-    hl = profile_gap(wheel, rail, s_w, s_r, t) - h_off[:, None]
+    hl = profile_gap(wheel, rail, s_w, s_r, t, device=solver["device"], backend=solver["backend"]) - h_off[:, None]
     hl = np.where(mir[:, None], hl[:, ::-1], hl)          # along the patch y
     h = hl[:, None, :] + Ax[:, None, None] * x[:, :, None] ** 2
-    return h, normal_problem(h, dx, dy, N=N, G=G, nu=nu, tol=tol, x=x, y=y)
+    return h, normal_problem(h, dx, dy, N=N, x=x, y=y, **solver)
 
 
 def _patch_of(sol):
@@ -387,7 +449,7 @@ def _patch_of(sol):
     return Patch(x=sol.x, y=sol.y, dx=sol.dx, dy=sol.dy, inside=sol.inside, pressure=sol.pressure, a=a, b=b, N=sol.N)
 
 
-def _refine(wheel, rail, s_w, s_r, h_off, Ax, N, patch, nsol, gap, nx, ny, mir, G, nu, tol, win):
+def _refine(wheel, rail, s_w, s_r, h_off, Ax, N, patch, nsol, gap, nx, ny, mir, solver, win):
     """Solve again on the contact's bounding box widened by one and a half cells on each side
     (within the window ``win``: its lateral ends and barrier flags)."""
     ins = patch.inside
@@ -406,7 +468,7 @@ def _refine(wheel, rail, s_w, s_r, h_off, Ax, N, patch, nsol, gap, nx, ny, mir, 
     yhi = patch.y[np.arange(patch.n), j1] + 1.5 * patch.dy
     lo = np.maximum(np.where(mir, -yhi, ylo), win[0])   # back to t, within the window
     hi = np.minimum(np.where(mir, -ylo, yhi), win[1])
-    h, sol = _solve(wheel, rail, s_w, s_r, h_off, Ax, N, hx, lo, hi, nx, ny, mir, G, nu, tol)
+    h, sol = _solve(wheel, rail, s_w, s_r, h_off, Ax, N, hx, lo, hi, nx, ny, mir, solver)
     keep = ~_open_edge(sol.inside, mir, (lo <= win[0]) & (win[2] > 0), (hi >= win[1]) & (win[3] > 0))
     if not np.all(keep):          # the finer grid found contact on its edge: keep the coarse solution there
         sol = NormalSolution(**{f: np.where(keep.reshape((-1,) + (1,) * (np.ndim(getattr(sol, f)) - 1)),
