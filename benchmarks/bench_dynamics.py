@@ -19,11 +19,15 @@ same process; and the batch of ``--many`` trajectories (default 1,024) x
 ``irregular``: the batched engine on irregular tracks (``--irregular`` trajectories,
 default 64, quick 16, each on its own ERRI B176 low-level realisation, 3-150 m, from
 x = 0) against the same batch on the ideal track, same process, the ratio of wall
-times and of right-hand-side evaluations.  Prints one JSON line at the end.
+times and of right-hand-side evaluations.  Part ``sampling`` (not in the default parts): the error
+of an ensemble's mean wear power against the sampling interval and the patch grid (``--sampling``
+members, default 16; see :func:`sampling`). ``--baseline`` adds to part ``ensemble`` the run as
+before the split launches and the 1 ms default sampling, in the same process.  Prints one JSON line
+at the end.
 
     python benchmarks/bench_dynamics.py [--quick] [--device cpu|cuda:0] [--batch 1,16,64]
-        [--parts base,batch,ensemble,many,irregular] [--ensemble 64] [--many 1024] [--many-time 10]
-        [--irregular 64]
+        [--parts base,batch,ensemble,many,irregular,sampling] [--ensemble 64] [--baseline] [--many 1024]
+        [--many-time 10] [--irregular 64] [--sampling 16]
 
 ``--quick`` shortens everything (2 s of running, an ensemble of 16, 64 x 1 s).
 """
@@ -54,6 +58,10 @@ def main(argv=None):
                     "(default 1024, quick 64)")
     ap.add_argument("--many-time", type=float, default=None, help="simulated time of that batch [s] "
                     "(default 10, quick 1)")
+    ap.add_argument("--baseline", action="store_true", help="part ensemble: also the ensemble as before the "
+                    "split launches and the 1 ms sampling, same process")
+    ap.add_argument("--sampling", type=int, default=None, help="members of the sampling-interval and patch-grid "
+                    "convergence part (default 16)")
     ap.add_argument("--irregular", type=int, default=None, help="trajectories of the irregular-track part "
                     "(default 64, quick 16)")
     args = ap.parse_args(argv)
@@ -171,6 +179,10 @@ def ensembles(model, V, args, parts):
               + ", ".join(f"{k} {v:.2f} s" for k, v in ens.info["timings"].items())
               + f"); one trajectory on the SciPy path: {t_one:.2f} s (x{t_ens / t_one:.2f}); shares {ens.shares}, "
               f"ensemble mean {100 * l2:.1f} % (L2) from the single trajectory's")
+        if args.baseline:
+            out["ensemble"]["baseline"] = baseline(model, V, K, ens, t_one)
+    if "sampling" in parts:
+        out["sampling"] = sampling(model, V, args)
     if "irregular" in parts:
         out["irregular"] = irregular(model, V, args)
     if "many" in parts:
@@ -185,6 +197,115 @@ def ensembles(model, V, args, parts):
               f"{n * T / dt:.1f} simulated trajectory-s per s ({w.info['n_patches']} patches; "
               + ", ".join(f"{k} {v:.2f} s" for k, v in w.info["timings"].items()) + ")")
     return out
+
+
+def baseline(model, V, K, ens, t_one):
+    """The ensemble as before the split integration launches and the 1 ms default sampling
+    (same process): each integration and contact-state launch on one core, samples every
+    0.5 ms; its time, ratio to the SciPy trajectory (``t_one`` [s]) and distance from ``ens``."""
+    from railwear.wear import mean_wear_power
+    from railwear.wheelset import batch as bt
+
+    keep = bt._PART_ROWS
+    bt._PART_ROWS = {k: 2**62 for k in keep}
+    try:
+        t0 = time.perf_counter()
+        old = mean_wear_power(model, V, ensemble=K, engine="batch", dt_sample=5e-4)
+        dt = time.perf_counter() - t0
+    finally:
+        bt._PART_ROWS = keep
+    l2 = float(np.linalg.norm(ens.power - old.power) / np.linalg.norm(old.power))
+    row = {"wall_s": dt, "ratio_to_scipy_one": dt / t_one, "timings": old.info["timings"],
+           "n_patches": old.info["n_patches"], "member_t_total_mean": float(np.mean(old.info["member_t_total"])),
+           "spread_l2": old.info["spread_l2"], "rel_L2_new_to_baseline": l2,
+           "max_power_rel_diff": float(ens.power.max() / old.power.max() - 1)}
+    print(f"  baseline (unsplit integration launches, 0.5 ms sampling): {dt:.2f} s wall (x{dt / t_one:.2f} the SciPy "
+          f"trajectory; " + ", ".join(f"{k} {v:.2f} s" for k, v in old.info["timings"].items())
+          + f"); the new mean {100 * l2:.2f} % (L2) from it, spread {100 * old.info['spread_l2']:.1f} %")
+    return row
+
+
+def sampling(model, V, args, dt_ref=2.5e-4, grid_ref=32, window=2.0, t_transient=2.0, coarse_bin=5e-4):
+    """The error of the ensemble's mean wear power against the sampling interval and the patch grid.
+
+    ``--sampling`` members (default 16) from :func:`railwear.wear.ensemble_states` run
+    ``t_transient`` [s] on the batched engine (rtol 1e-5), then ``window`` [s] sampled every
+    ``dt_ref`` [s]; coarser intervals take every m-th of those samples (the same trajectories:
+    the engine's output is its dense output). Each (interval, grid) gives the members' mean
+    power over the window (all samples, ``railwear.wear.sampling._patch_power``: FASTSIM on Hertz
+    patches, elliptic bound) and the ensemble mean; errors are relative L2 norms on the
+    profile grid against (``dt_ref``, ``grid_ref`` x ``grid_ref``): of the ensemble mean, and
+    the largest over the members of a member's mean against its own reference. The
+    ensemble's own statistical error for comparison: the standard error of the mean
+    (||std over members|| / sqrt(K) / ||mean||) and the largest member distance from the mean.
+    Every error on the profile's own grid and on bins of ``coarse_bin`` [m] of arc length (the
+    default study's wear grid), the power averaged over each bin."""
+    from railwear.wear import ensemble_states
+    from railwear.wear.sampling import _FIELDS, _patch_power
+    from railwear.wheelset import batch_engine
+
+    K = args.sampling or 16
+    eng = batch_engine(model)
+    Q = ensemble_states(K, 0)
+    q = eng.run(V, (0.0, t_transient), Q, t_eval=np.array([t_transient]), contacts=False, rtol=1e-5).states[:, -1]
+    n_t = int(round(window / dt_ref))
+    r = eng.run(V, (0.0, window), q, t_eval=np.linspace(0.0, window, n_t + 1), rtol=1e-5)
+    full = {f: getattr(r, f)[:, 1:] for f in _FIELDS}
+    s_grid = np.asarray(model.geometry.wheel.s, float)
+    rows_all = np.repeat(np.arange(K)[:, None], n_t, axis=1)
+
+    def means(m, n):
+        smp = {f: v[:, m - 1::m] for f, v in full.items()}
+        t0 = time.perf_counter()
+        acc, n_p, _ = _patch_power(model, V, smp, rows_all[:, m - 1::m], K, s_grid, tangential="fastsim", nx=n,
+                                   ny=n)
+        return acc[:, 0] / smp["valid"].shape[1], n_p, time.perf_counter() - t0
+
+    # the same power averaged over bins of coarse_bin [m] of arc length (the default study's wear grid)
+    ds = np.gradient(s_grid)
+    cuts = np.flatnonzero(np.diff(np.floor((s_grid - s_grid[0]) / coarse_bin))) + 1
+    starts = np.concatenate([[0], cuts])
+    coarse = lambda P: np.add.reduceat(P * ds, starts, axis=-1) / np.add.reduceat(ds, starts)  # noqa: E731
+
+    def errors(P, R):
+        """(ensemble mean, worst member) relative L2 of P against R, on the grid and on the bins."""
+        out = []
+        for f in (lambda x: x, coarse):
+            p, r = f(P), f(R)
+            e = r.mean(axis=0)
+            out += [float(np.linalg.norm(p.mean(axis=0) - e) / np.linalg.norm(e)),
+                    float(np.max(np.linalg.norm(p - r, axis=1) / np.linalg.norm(r, axis=1)))]
+        return out
+
+    ref, _, _ = means(1, grid_ref)
+    stat = {}
+    for name, f in (("grid", lambda x: x), ("bins", coarse)):
+        R = f(ref)
+        e = R.mean(axis=0)
+        stat[name] = {"standard_error_l2": float(np.linalg.norm(R.std(axis=0, ddof=1)) / np.sqrt(K) / np.linalg.norm(e)),
+                      "spread_l2": float(np.max(np.linalg.norm(R - e, axis=1)) / np.linalg.norm(e))}
+    rows, same = [], {}
+    configs = [(m, n) for n in (16, 12) for m in (1, 2, 4, 8, 16)] + [(1, n) for n in (24, 10, 8)]
+    for m, n in configs:
+        P, n_p, dt = means(m, n)
+        if m == 1:
+            same[n] = P
+        e = errors(P, ref)
+        e_s = errors(P, same[n])
+        rows.append({"dt_sample": m * dt_ref, "grid": n, "patches": n_p, "patch_s": dt,
+                     "vs_reference": dict(zip(("ensemble_grid", "member_grid", "ensemble_bins", "member_bins"), e)),
+                     "vs_finest_sampling": dict(zip(("ensemble_grid", "member_grid", "ensemble_bins", "member_bins"),
+                                                    e_s))})
+        print(f"    dt {1e3 * m * dt_ref:5.2f} ms, {n:2d} x {n:2d} ({n_p} patches, {dt:.2f} s): against the reference "
+              f"ensemble {100 * e[0]:.2f} / {100 * e[2]:.2f} %, worst member {100 * e[1]:.2f} / {100 * e[3]:.2f} %; "
+              f"against {1e3 * dt_ref:g} ms on its grid: ensemble {100 * e_s[0]:.2f} / {100 * e_s[2]:.2f} %, worst "
+              f"member {100 * e_s[1]:.2f} / {100 * e_s[3]:.2f} % (profile grid / {1e3 * coarse_bin:g} mm bins)")
+    print(f"  sampling and grid against {1e3 * dt_ref:g} ms, {grid_ref} x {grid_ref}, {K} members x {window:g} s on "
+          f"the {s_grid.size}-point profile grid / {1e3 * coarse_bin:g} mm bins: standard error of the ensemble mean "
+          f"{100 * stat['grid']['standard_error_l2']:.2f} / {100 * stat['bins']['standard_error_l2']:.2f} %, largest "
+          f"member distance {100 * stat['grid']['spread_l2']:.2f} / {100 * stat['bins']['spread_l2']:.2f} %")
+    return {"members": K, "window_s": window, "dt_ref": dt_ref, "grid_ref": grid_ref, "n_s": int(s_grid.size),
+            "bin_m": coarse_bin, "statistics": stat, "rows": rows}
 
 
 def irregular(model, V, args):

@@ -272,11 +272,11 @@ def _slot_field(D: WheelsetData, i: int, j: int, w00: wp.float64, w01: wp.float6
     v01 = w01 * D.vb[i, j + 1, k]
     v10 = w10 * D.vb[i + 1, j, k]
     v11 = w11 * D.vb[i + 1, j + 1, k]
-    den = v00 + v01 + v10 + v11
+    den = (v00 + v11) + (v01 + v10)
     if den <= wp.float64(0.0):
         den = wp.float64(1.0)
-    return (v00 * D.sl[i, j, f, k] + v01 * D.sl[i, j + 1, f, k]
-            + v10 * D.sl[i + 1, j, f, k] + v11 * D.sl[i + 1, j + 1, f, k]) / den
+    return ((v00 * D.sl[i, j, f, k] + v11 * D.sl[i + 1, j + 1, f, k])
+            + (v01 * D.sl[i, j + 1, f, k] + v10 * D.sl[i + 1, j, f, k])) / den
 
 
 @wp.func
@@ -308,33 +308,48 @@ def wheelset_forces_track(D: WheelsetData, y_abs: wp.float64, psi_abs: wp.float6
     K = S // 2
     ny = D.ygrid.shape[0]
     npsi = D.ws.shape[1]
-    # --- table cell (as _Table.interp1)
+    # --- table cell (as _Table.interp1: mirror-exact weights and corner pairs)
     yc = wp.min(wp.max(y, D.ygrid[0]), D.ygrid[ny - 1])
     i = wp.min(wp.max(_bisect_right(D.ygrid, yc) - 1, 0), ny - 2)
-    v = (wp.min(wp.max(psi, prm[P_P0]), prm[P_PMAX]) - prm[P_P0]) / prm[P_DP]
-    j = wp.min(int(v), npsi - 2)
-    fu = (yc - D.ygrid[i]) / (D.ygrid[i + 1] - D.ygrid[i])
-    fv = v - wp.float64(j)
-    w00 = (one - fu) * (one - fv)
-    w01 = (one - fu) * fv
-    w10 = fu * (one - fv)
-    w11 = fu * fv
-    roll = w00 * D.ws[i, j, 0] + w01 * D.ws[i, j + 1, 0] + w10 * D.ws[i + 1, j, 0] + w11 * D.ws[i + 1, j + 1, 0]
-    roll_y = w00 * D.ws[i, j, 2] + w01 * D.ws[i, j + 1, 2] + w10 * D.ws[i + 1, j, 2] + w11 * D.ws[i + 1, j + 1, 2]
-    roll_p = w00 * D.ws[i, j, 3] + w01 * D.ws[i, j + 1, 3] + w10 * D.ws[i + 1, j, 3] + w11 * D.ws[i + 1, j + 1, 3]
+    dyc = D.ygrid[i + 1] - D.ygrid[i]
+    ulo = (D.ygrid[i + 1] - yc) / dyc
+    uhi = (yc - D.ygrid[i]) / dyc
+    pc = wp.float64(0.5) * (prm[P_P0] + prm[P_PMAX])
+    u = (wp.min(wp.max(psi, prm[P_P0]), prm[P_PMAX]) - pc) / prm[P_DP]
+    j = int(0)
+    vlo = one
+    vhi = zero
+    if npsi % 2 == 1:
+        hm = (npsi - 1) // 2
+        fl = wp.min(wp.max(wp.floor(u), wp.float64(-hm)), wp.float64(hm - 1))
+        j = int(fl) + hm
+        vlo = (fl + one) - u
+        vhi = u - fl
+    else:
+        v = u + wp.float64(0.5) * wp.float64(npsi - 1)
+        j = wp.min(int(wp.floor(v)), npsi - 2)
+        vhi = v - wp.float64(j)
+        vlo = one - vhi
+    w00 = ulo * vlo
+    w01 = ulo * vhi
+    w10 = uhi * vlo
+    w11 = uhi * vhi
+    roll = (w00 * D.ws[i, j, 0] + w11 * D.ws[i + 1, j + 1, 0]) + (w01 * D.ws[i, j + 1, 0] + w10 * D.ws[i + 1, j, 0])
+    roll_y = (w00 * D.ws[i, j, 2] + w11 * D.ws[i + 1, j + 1, 2]) + (w01 * D.ws[i, j + 1, 2] + w10 * D.ws[i + 1, j, 2])
+    roll_p = (w00 * D.ws[i, j, 3] + w11 * D.ws[i + 1, j + 1, 3]) + (w01 * D.ws[i, j + 1, 3] + w10 * D.ws[i + 1, j, 3])
     gap_big = prm[P_GAPBIG]
     for k in range(S):
         v00 = w00 * D.vb[i, j, k]
         v01 = w01 * D.vb[i, j + 1, k]
         v10 = w10 * D.vb[i + 1, j, k]
         v11 = w11 * D.vb[i + 1, j + 1, k]
-        wsum = v00 + v01 + v10 + v11
+        wsum = (v00 + v11) + (v01 + v10)
         den = one
         if wsum > zero:
             den = wsum
         for f in range(8):
-            val = (v00 * D.sl[i, j, f, k] + v01 * D.sl[i, j + 1, f, k]
-                   + v10 * D.sl[i + 1, j, f, k] + v11 * D.sl[i + 1, j + 1, f, k]) / den
+            val = ((v00 * D.sl[i, j, f, k] + v11 * D.sl[i + 1, j + 1, f, k])
+                   + (v01 * D.sl[i, j + 1, f, k] + v10 * D.sl[i + 1, j, f, k])) / den
             D.work[row, f, k] = val
         D.work[row, 0, k] = D.work[row, 0, k] + (one - wsum) * gap_big
         D.work[row, 8, k] = wsum
@@ -403,7 +418,18 @@ def wheelset_forces_track(D: WheelsetData, y_abs: wp.float64, psi_abs: wp.float6
     T_axle = zero
     Qy_creep = zero
     X_psi = zero
+    lw = vec8d(zero, zero, zero, zero, zero, zero, zero, zero)   # the left wheel's sums
     for k in range(S):
+        if k == K:   # sum each wheel on its own, then left + right: exactly odd under the mirror
+            lw = vec8d(Qy, Qp, P_diss, F_pull, T_axle, Qy_creep, X_psi, M_creep)
+            Qy = zero
+            Qp = zero
+            P_diss = zero
+            F_pull = zero
+            T_axle = zero
+            Qy_creep = zero
+            X_psi = zero
+            M_creep = zero
         qc = D.work[row, 9, k]
         loaded = int(0)
         if D.work[row, 8, k] > thr and qc > wp.float64(1e-9) * Q:
@@ -480,6 +506,14 @@ def wheelset_forces_track(D: WheelsetData, y_abs: wp.float64, psi_abs: wp.float6
                 out[row, k, C_RADIUS] = r
                 out[row, k, C_A] = a
                 out[row, k, C_B] = b
+    Qy = lw[0] + Qy
+    Qp = lw[1] + Qp
+    P_diss = lw[2] + P_diss
+    F_pull = lw[3] + F_pull
+    T_axle = lw[4] + T_axle
+    Qy_creep = lw[5] + Qy_creep
+    X_psi = lw[6] + X_psi
+    M_creep = lw[7] + M_creep
     P_drive = V * F_pull + Om * T_axle
     if D.curved != 0:
         P_drive = P_drive - V * D.cv[row, 0] * M_creep

@@ -1,9 +1,13 @@
 """Warp kernels of the wheel-rail contact geometry (distance function).
 
-Every kernel works in the frame of a RIGHT wheel: the left wheel is the mirror
-image of the right one, so the left wheel of a wheelset at (y, psi, phi) is
-evaluated as a right wheel at (-y, -psi, -phi) (index ``cw = 2 * case + w``,
-``w = 0`` left, ``w = 1`` right, ``sgn = -1, +1``).
+Every kernel works in the frame of a RIGHT wheel: each side's wheel and rail
+profile is given in the right-hand frame and the left pair is mirrored into
+place, so the left wheel of a wheelset at (y, psi, phi) is evaluated as a right
+wheel at (-y, -psi, -phi) on the left side's tables (index ``cw = 2 * case + w``,
+``w = 0`` left, ``w = 1`` right, ``sgn = -1, +1``). The profile tables of the
+two sides are stacked in one :class:`Sides` struct, row ``w`` per side (a
+side's arrays are padded to the longer one; ``w_n``, ``r_n`` give each side's
+length).
 
 Frames (track, right-handed): x forward, y to the right, z down. A wheel
 station (one point of the wheel profile) is a circle of radius ``R`` about the
@@ -36,6 +40,30 @@ The method: ``docs/theory/geometry.md``.
 import warp as wp
 
 BIG = wp.constant(wp.float64(1.0e3))  # gap [m] of a station with no rail below it
+
+
+@wp.struct
+class Sides:
+    """The prepared profile tables of both sides, row w = 0 left, 1 right (right-hand frame)."""
+    w_n: wp.array(dtype=int)                 # (2,) wheel grid stations of each side
+    w_h: wp.array(dtype=wp.float64)          # (2,) arc-length step of each wheel grid [m]
+    w_e: wp.array(dtype=wp.float64)          # (2,) body lateral coordinate of each tape circle [m]
+    eta: wp.array2d(dtype=wp.float64)        # (2, ns) station body lateral coordinate [m]
+    wy: wp.array2d(dtype=wp.float64)         # (2, ns) station lateral coordinate on the profile [m]
+    wz: wp.array2d(dtype=wp.float64)         # (2, ns) station radius increase [m]
+    wty: wp.array2d(dtype=wp.float64)        # (2, ns) unit tangent, y
+    wtz: wp.array2d(dtype=wp.float64)        # (2, ns) unit tangent, z
+    w_curv: wp.array2d(dtype=wp.float64)     # (2, ns) profile curvature [1/m]
+    r_n: wp.array(dtype=int)                 # (2,) rail table nodes of each side
+    r_y0: wp.array(dtype=wp.float64)         # (2,) first rail node [m]
+    hr: wp.float64                           # rail node spacing [m] (both sides)
+    rz: wp.array2d(dtype=wp.float64)         # (2, nr) rail height (track z, down) [m]
+    rm: wp.array2d(dtype=wp.float64)         # (2, nr) rail slope dz/dY
+    r_s: wp.array2d(dtype=wp.float64)        # (2, nr) rail arc length [m]
+    r_dsdY: wp.array2d(dtype=wp.float64)
+    r_yp: wp.array2d(dtype=wp.float64)       # (2, nr) lateral coordinate on the rail profile [m]
+    r_dydY: wp.array2d(dtype=wp.float64)
+    r_curv: wp.array2d(dtype=wp.float64)     # (2, nr) rail profile curvature [1/m]
 
 
 @wp.func
@@ -89,20 +117,20 @@ def _wheel_sign(cw: int):
 
 
 @wp.func
-def rail_eval(Y: wp.float64, y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64),
-              rm: wp.array(dtype=wp.float64)):
-    """Cubic Hermite rail height Zr(Y) [m, down], slope dZr/dY and second
-    derivative on a uniform grid. Returns (Zr, m, m2, inside); inside = 0 (and
+def rail_eval(Y: wp.float64, T: Sides, w: int):
+    """Cubic Hermite rail height Zr(Y) [m, down] of side w, slope dZr/dY and second
+    derivative on its uniform grid. Returns (Zr, m, m2, inside); inside = 0 (and
     Zr = BIG) when Y lies outside the rail."""
-    n = rz.shape[0]
-    u = (Y - y0) / hr
+    n = T.r_n[w]
+    hr = T.hr
+    u = (Y - T.r_y0[w]) / hr
     if u < wp.float64(0.0) or u > wp.float64(n - 1):
         return BIG, wp.float64(0.0), wp.float64(0.0), 0
     k, t = _cell(u, n)
-    z0 = rz[k]
-    z1 = rz[k + 1]
-    m0 = rm[k] * hr
-    m1 = rm[k + 1] * hr
+    z0 = T.rz[w, k]
+    z1 = T.rz[w, k + 1]
+    m0 = T.rm[w, k] * hr
+    m1 = T.rm[w, k + 1] * hr
     h00, h10, h01, h11 = _hermite_basis(t)
     z = h00 * z0 + h10 * m0 + h01 * z1 + h11 * m1
     d00, d10, d11 = _hermite_dbasis(t)
@@ -116,10 +144,8 @@ def rail_eval(Y: wp.float64, y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=
 
 @wp.func
 def station_gap(ty: wp.float64, sps: wp.float64, cps: wp.float64, sph: wp.float64, cph: wp.float64,
-                eta: wp.float64, dr: wp.float64, r0: wp.float64,
-                y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64),
-                rm: wp.array(dtype=wp.float64)):
-    """Smallest vertical gap of one wheel station (radius r0 + dr) to the rail.
+                eta: wp.float64, dr: wp.float64, r0: wp.float64, T: Sides, w: int):
+    """Smallest vertical gap of one wheel station (radius r0 + dr) to the rail of side w.
 
     Newton iteration on theta for d(gap)/d(theta) = 0 from the lowest point
     theta = 0 (the closed-form tilted-circle point where the second derivative
@@ -129,7 +155,7 @@ def station_gap(ty: wp.float64, sps: wp.float64, cps: wp.float64, sph: wp.float6
     ct = wp.float64(1.0)
     for _it in range(16):
         Y = ty + R * st * sps + (eta * cph - R * ct * sph) * cps
-        zr, m, m2, ins = rail_eval(Y, y0, hr, rz, rm)
+        zr, m, m2, ins = rail_eval(Y, T, w)
         d1Y = R * (ct * sps + st * sph * cps)
         d2Y = R * (ct * sph * cps - st * sps)
         g1 = m * d1Y + R * st * cph
@@ -150,7 +176,7 @@ def station_gap(ty: wp.float64, sps: wp.float64, cps: wp.float64, sph: wp.float6
         ct = ct * cd - st * sd
         st = st_new
     Y = ty + R * st * sps + (eta * cph - R * ct * sph) * cps
-    zr, m, m2, inside = rail_eval(Y, y0, hr, rz, rm)
+    zr, m, m2, inside = rail_eval(Y, T, w)
     # Z + r0 written without cancellation: 1 - ct cph = (1 - ct) + ct (1 - cph)
     omc = st * st / (wp.float64(1.0) + ct) + ct * (wp.float64(1.0) - cph)
     zw = eta * sph + dr * ct * cph - r0 * omc
@@ -169,18 +195,23 @@ def dgap_dphi(sps: wp.float64, cps: wp.float64, sph: wp.float64, cph: wp.float64
 
 @wp.kernel
 def gap_grid(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
-             phi: wp.array(dtype=wp.float64), w_eta: wp.array(dtype=wp.float64),
-             w_dr: wp.array(dtype=wp.float64), r0: wp.float64,
-             y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64),
-             rm: wp.array(dtype=wp.float64), full: int,
+             phi: wp.array(dtype=wp.float64), T: Sides, r0: wp.float64, full: int,
              gap: wp.array2d(dtype=wp.float64), ycon: wp.array2d(dtype=wp.float64),
              scon: wp.array2d(dtype=wp.float64)):
     """Distance function over the whole wheel grid: gap[i, cw] (and, when full = 1,
-    the lateral position Y and sin(theta) of each station's closest point)."""
+    the lateral position Y and sin(theta) of each station's closest point). Rows
+    beyond the side's own grid hold BIG (and 0)."""
     i, cw = wp.tid()
     c, sgn = _wheel_sign(cw)
+    w = cw - 2 * c
+    if i >= T.w_n[w]:
+        gap[i, cw] = BIG
+        if full == 1:
+            ycon[i, cw] = wp.float64(0.0)
+            scon[i, cw] = wp.float64(0.0)
+        return
     t, sps, cps, sph, cph = _wheel_pose(sgn, ty[c], psi[c], phi[c])
-    g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, w_eta[i], w_dr[i], r0, y0, hr, rz, rm)
+    g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, T.eta[w, i], T.wz[w, i], r0, T, w)
     gap[i, cw] = g
     if full == 1:
         ycon[i, cw] = Y
@@ -189,22 +220,20 @@ def gap_grid(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
 
 @wp.kernel
 def chunk_min(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
-              phi: wp.array(dtype=wp.float64), w_eta: wp.array(dtype=wp.float64),
-              w_dr: wp.array(dtype=wp.float64), r0: wp.float64,
-              y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64),
-              rm: wp.array(dtype=wp.float64), chunk: int,
+              phi: wp.array(dtype=wp.float64), T: Sides, r0: wp.float64, chunk: int,
               pmin: wp.array2d(dtype=wp.float64), parg: wp.array2d(dtype=wp.int32)):
     """Smallest gap and its station over one chunk of the wheel grid (first reduction step)."""
     cw, ch = wp.tid()
     c, sgn = _wheel_sign(cw)
+    w = cw - 2 * c
     t, sps, cps, sph, cph = _wheel_pose(sgn, ty[c], psi[c], phi[c])
-    ns = w_eta.shape[0]
+    ns = T.w_n[w]
     i0 = ch * chunk
     i1 = wp.min(i0 + chunk, ns)
     best = wp.float64(1.0e30)
-    arg = i0
+    arg = wp.min(i0, ns - 1)
     for i in range(i0, i1):
-        g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, w_eta[i], w_dr[i], r0, y0, hr, rz, rm)
+        g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, T.eta[w, i], T.wz[w, i], r0, T, w)
         if g < best:
             best = g
             arg = i
@@ -213,10 +242,7 @@ def chunk_min(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
 
 
 @wp.kernel
-def roll_update(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
-                w_eta: wp.array(dtype=wp.float64), w_dr: wp.array(dtype=wp.float64), r0: wp.float64,
-                y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64),
-                rm: wp.array(dtype=wp.float64),
+def roll_update(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64), T: Sides, r0: wp.float64,
                 pmin: wp.array2d(dtype=wp.float64), parg: wp.array2d(dtype=wp.int32),
                 solve_roll: int, tol: wp.float64,
                 phi: wp.array(dtype=wp.float64), lo: wp.array(dtype=wp.float64),
@@ -229,6 +255,8 @@ def roll_update(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
     with phi. The bracket [lo, hi] is narrowed with the sign of F; a Newton step
     (dF/dphi from the envelope theorem at the two closest stations) that leaves
     the bracket is replaced by bisection. Converged cases (|F| <= tol) are frozen.
+    Every step is odd under the mirror (left and right swapped, y, psi, phi -> -y,
+    -psi, -phi), so mirrored cases iterate to exactly opposite rolls.
     """
     c = wp.tid()
     nch = pmin.shape[1]
@@ -247,8 +275,8 @@ def roll_update(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
         amin[c, w] = arg
         sgn = wp.float64(2 * w - 1)
         t, sps, cps, sph, cph = _wheel_pose(sgn, ty[c], psi[c], ph_c)
-        g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, w_eta[arg], w_dr[arg], r0, y0, hr, rz, rm)
-        d = sgn * dgap_dphi(sps, cps, sph, cph, w_eta[arg], r0 + w_dr[arg], st, m)
+        g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, T.eta[w, arg], T.wz[w, arg], r0, T, w)
+        d = sgn * dgap_dphi(sps, cps, sph, cph, T.eta[w, arg], r0 + T.wz[w, arg], st, m)
         F = F + sgn * best
         dF = dF + sgn * d
     fres[c] = F
@@ -271,35 +299,30 @@ def roll_update(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
 
 
 @wp.func
-def wheel_point(s: wp.float64, h: wp.float64, wy: wp.array(dtype=wp.float64),
-                wz: wp.array(dtype=wp.float64), wty: wp.array(dtype=wp.float64),
-                wtz: wp.array(dtype=wp.float64)):
-    """Wheel profile point and its s-derivative at arc length s (cubic Hermite
-    of the grid points and unit tangents, uniform spacing h)."""
-    j, t = _cell(s / h, wy.shape[0])
+def wheel_point(s: wp.float64, T: Sides, w: int):
+    """Wheel profile point of side w and its s-derivative at arc length s (cubic Hermite
+    of the grid points and unit tangents, uniform spacing T.w_h[w])."""
+    h = T.w_h[w]
+    j, t = _cell(s / h, T.w_n[w])
     one = wp.float64(1.0)
     h00, b10, h01, b11 = _hermite_basis(t)
     h10 = b10 * h
     h11 = b11 * h
     b00, d10, d11 = _hermite_dbasis(t)
     d00 = b00 / h
-    y = h00 * wy[j] + h10 * wty[j] + (one - h00) * wy[j + 1] + h11 * wty[j + 1]
-    z = h00 * wz[j] + h10 * wtz[j] + (one - h00) * wz[j + 1] + h11 * wtz[j + 1]
-    dy = d00 * (wy[j] - wy[j + 1]) + d10 * wty[j] + d11 * wty[j + 1]
-    dz = d00 * (wz[j] - wz[j + 1]) + d10 * wtz[j] + d11 * wtz[j + 1]
+    y = h00 * T.wy[w, j] + h10 * T.wty[w, j] + (one - h00) * T.wy[w, j + 1] + h11 * T.wty[w, j + 1]
+    z = h00 * T.wz[w, j] + h10 * T.wtz[w, j] + (one - h00) * T.wz[w, j + 1] + h11 * T.wtz[w, j + 1]
+    dy = d00 * (T.wy[w, j] - T.wy[w, j + 1]) + d10 * T.wty[w, j] + d11 * T.wty[w, j + 1]
+    dz = d00 * (T.wz[w, j] - T.wz[w, j + 1]) + d10 * T.wtz[w, j] + d11 * T.wtz[w, j + 1]
     return y, z, dy, dz
 
 
 @wp.func
-def dgap_ds(s: wp.float64, h: wp.float64, ty: wp.float64, sps: wp.float64, cps: wp.float64,
-            sph: wp.float64, cph: wp.float64, yt: wp.float64, r0: wp.float64,
-            wy: wp.array(dtype=wp.float64), wz: wp.array(dtype=wp.float64),
-            wty: wp.array(dtype=wp.float64), wtz: wp.array(dtype=wp.float64),
-            y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64),
-            rm: wp.array(dtype=wp.float64)):
-    """d(gap)/ds along the wheel profile (envelope theorem over theta)."""
-    y, z, dy, dz = wheel_point(s, h, wy, wz, wty, wtz)
-    g, st, Y, m, inside = station_gap(ty, sps, cps, sph, cph, yt + y, z, r0, y0, hr, rz, rm)
+def dgap_ds(s: wp.float64, ty: wp.float64, sps: wp.float64, cps: wp.float64,
+            sph: wp.float64, cph: wp.float64, r0: wp.float64, T: Sides, w: int):
+    """d(gap)/ds along the wheel profile of side w (envelope theorem over theta)."""
+    y, z, dy, dz = wheel_point(s, T, w)
+    g, st, Y, m, inside = station_gap(ty, sps, cps, sph, cph, T.w_e[w] + y, z, r0, T, w)
     ct = wp.sqrt(wp.max(wp.float64(1.0) - st * st, wp.float64(0.0)))
     dYs = dz * st * sps + (dy * cph - dz * ct * sph) * cps
     dZs = dy * sph + dz * ct * cph
@@ -309,11 +332,7 @@ def dgap_ds(s: wp.float64, h: wp.float64, ty: wp.float64, sps: wp.float64, cps: 
 @wp.kernel
 def refine(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
            phi: wp.array(dtype=wp.float64), idx: wp.array2d(dtype=wp.int32),
-           h: wp.float64, yt: wp.float64, r0: wp.float64,
-           wy: wp.array(dtype=wp.float64), wz: wp.array(dtype=wp.float64),
-           wty: wp.array(dtype=wp.float64), wtz: wp.array(dtype=wp.float64),
-           y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64),
-           rm: wp.array(dtype=wp.float64), out: wp.array3d(dtype=wp.float64)):
+           T: Sides, r0: wp.float64, out: wp.array3d(dtype=wp.float64)):
     """Sub-grid contact point near grid station idx[cw, k] (-1 = empty slot).
 
     Solves d(gap)/ds = 0 on the cubic Hermite wheel profile within one grid
@@ -327,20 +346,22 @@ def refine(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
             out[cw, k, q] = wp.float64(0.0)
         return
     c, sgn = _wheel_sign(cw)
+    w = cw - 2 * c
     t, sps, cps, sph, cph = _wheel_pose(sgn, ty[c], psi[c], phi[c])
-    ns = wy.shape[0]
+    ns = T.w_n[w]
+    h = T.w_h[w]
     smax = h * wp.float64(ns - 1)
     si = h * wp.float64(i)
     a = wp.max(si - h, wp.float64(0.0))
     b = wp.min(si + h, smax)
-    fa = dgap_ds(a, h, t, sps, cps, sph, cph, yt, r0, wy, wz, wty, wtz, y0, hr, rz, rm)
-    fb = dgap_ds(b, h, t, sps, cps, sph, cph, yt, r0, wy, wz, wty, wtz, y0, hr, rz, rm)
+    fa = dgap_ds(a, t, sps, cps, sph, cph, r0, T, w)
+    fb = dgap_ds(b, t, sps, cps, sph, cph, r0, T, w)
     s = si
     if fa < wp.float64(0.0) and fb > wp.float64(0.0):
         side = int(0)
         for _it in range(60):
             s = (a * fb - b * fa) / (fb - fa)
-            fs = dgap_ds(s, h, t, sps, cps, sph, cph, yt, r0, wy, wz, wty, wtz, y0, hr, rz, rm)
+            fs = dgap_ds(s, t, sps, cps, sph, cph, r0, T, w)
             if fs == wp.float64(0.0) or b - a < wp.float64(1.0e-14):
                 break
             if fs < wp.float64(0.0):
@@ -355,8 +376,9 @@ def refine(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
                 if side == 1:
                     fa = fa * wp.float64(0.5)
                 side = 1
-    y, z, dy, dz = wheel_point(s, h, wy, wz, wty, wtz)
-    g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, yt + y, z, r0, y0, hr, rz, rm)
+    y, z, dy, dz = wheel_point(s, T, w)
+    yt = T.w_e[w]
+    g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, yt + y, z, r0, T, w)
     d = sgn * dgap_dphi(sps, cps, sph, cph, yt + y, r0 + z, st, m)
     out[cw, k, 0] = g
     out[cw, k, 1] = s
@@ -400,9 +422,10 @@ def _insert_lowest(cand: wp.array2d(dtype=wp.int32), gap: wp.array2d(dtype=wp.fl
 
 
 @wp.kernel
-def find_minima(gap: wp.array2d(dtype=wp.float64), thresh: wp.float64, prominence: wp.float64,
-                cand: wp.array2d(dtype=wp.int32)):
-    """Local minima of the distance function of one wheel (column cw of gap).
+def find_minima(gap: wp.array2d(dtype=wp.float64), w_n: wp.array(dtype=int), thresh: wp.float64,
+                prominence: wp.float64, cand: wp.array2d(dtype=wp.int32)):
+    """Local minima of the distance function of one wheel (column cw of gap, over the
+    w_n[w] stations of its side's grid).
 
     Candidates are the grid points with gap[i-1] >= gap[i] < gap[i+1] and
     gap[i] <= min + thresh, in station order c_1 < c_2 < ... Two neighbouring
@@ -412,7 +435,7 @@ def find_minima(gap: wp.array2d(dtype=wp.float64), thresh: wp.float64, prominenc
     lowest gaps (-1 = none).
     """
     cw = wp.tid()
-    ns = gap.shape[0]
+    ns = w_n[cw % 2]
     cap = cand.shape[1]
     for k in range(cap):
         cand[cw, k] = -1
@@ -446,31 +469,25 @@ def find_minima(gap: wp.array2d(dtype=wp.float64), thresh: wp.float64, prominenc
 
 
 @wp.func
-def _hermite_u(x: wp.float64, x0: wp.float64, h: wp.float64, f: wp.array(dtype=wp.float64),
-               df: wp.array(dtype=wp.float64)):
-    """Cubic Hermite interpolation on a uniform grid (clamped to the grid)."""
-    n = f.shape[0]
+def _hermite_u(x: wp.float64, x0: wp.float64, h: wp.float64, n: int, f: wp.array2d(dtype=wp.float64),
+               df: wp.array2d(dtype=wp.float64), w: int):
+    """Cubic Hermite interpolation on a uniform grid of n nodes, row w (clamped to the grid)."""
     k, t = _cell(wp.clamp((x - x0) / h, wp.float64(0.0), wp.float64(n - 1)), n)
     one = wp.float64(1.0)
     h00, h10, h01, h11 = _hermite_basis(t)
-    return h00 * f[k] + (one - h00) * f[k + 1] + h * (h10 * df[k] + h11 * df[k + 1])
+    return h00 * f[w, k] + (one - h00) * f[w, k + 1] + h * (h10 * df[w, k] + h11 * df[w, k + 1])
 
 
 @wp.func
-def _linear_u(x: wp.float64, x0: wp.float64, h: wp.float64, f: wp.array(dtype=wp.float64)):
-    """Linear interpolation on a uniform grid (clamped to the grid)."""
-    n = f.shape[0]
+def _linear_u(x: wp.float64, x0: wp.float64, h: wp.float64, n: int, f: wp.array2d(dtype=wp.float64), w: int):
+    """Linear interpolation on a uniform grid of n nodes, row w (clamped to the grid)."""
     k, t = _cell(wp.clamp((x - x0) / h, wp.float64(0.0), wp.float64(n - 1)), n)
-    return f[k] + t * (f[k + 1] - f[k])
+    return f[w, k] + t * (f[w, k + 1] - f[w, k])
 
 
 @wp.kernel
 def assemble(cand: wp.array2d(dtype=wp.int32), out: wp.array3d(dtype=wp.float64), separation: wp.float64,
-             r0: wp.float64, h: wp.float64, w_curv: wp.array(dtype=wp.float64),
-             y0: wp.float64, hr: wp.float64, rz: wp.array(dtype=wp.float64), rm: wp.array(dtype=wp.float64),
-             r_s: wp.array(dtype=wp.float64), r_dsdY: wp.array(dtype=wp.float64),
-             r_yp: wp.array(dtype=wp.float64), r_dydY: wp.array(dtype=wp.float64),
-             r_curv: wp.array(dtype=wp.float64),
+             r0: wp.float64, T: Sides,
              res: wp.array3d(dtype=wp.float64), valid: wp.array2d(dtype=wp.int32),
              chk: wp.array2d(dtype=wp.float64)):
     """Contact slots of one wheel: the refined candidates sorted by gap (stable),
@@ -481,7 +498,11 @@ def assemble(cand: wp.array2d(dtype=wp.int32), out: wp.array3d(dtype=wp.float64)
     cw = wp.tid()
     ncand = cand.shape[1]
     K = res.shape[2]
-    sgn = wp.float64(2 * (cw % 2) - 1)
+    w = cw % 2
+    sgn = wp.float64(2 * w - 1)
+    y0 = T.r_y0[w]
+    hr = T.hr
+    nr = T.r_n[w]
     big = wp.float64(1.0e300)
     nc = int(0)
     nbad = int(0)
@@ -525,17 +546,17 @@ def assemble(cand: wp.array2d(dtype=wp.int32), out: wp.array3d(dtype=wp.float64)
             Y = out[cw, sel, 5]
             m = out[cw, sel, 6]
             angle = wp.atan(-m)
-            zr, mm, m2, ins = rail_eval(Y, y0, hr, rz, rm)
+            zr, mm, m2, ins = rail_eval(Y, T, w)
             res[0, cw, k] = sel_g - gbest
             res[1, cw, k] = out[cw, sel, 2]
             res[2, cw, k] = s_w
-            res[3, cw, k] = _hermite_u(Y, y0, hr, r_yp, r_dydY)
-            res[4, cw, k] = _hermite_u(Y, y0, hr, r_s, r_dsdY)
+            res[3, cw, k] = _hermite_u(Y, y0, hr, nr, T.r_yp, T.r_dydY, w)
+            res[4, cw, k] = _hermite_u(Y, y0, hr, nr, T.r_s, T.r_dsdY, w)
             res[5, cw, k] = radius * st
             res[6, cw, k] = radius
             res[7, cw, k] = angle
-            res[8, cw, k] = _linear_u(s_w, wp.float64(0.0), h, w_curv)
+            res[8, cw, k] = _linear_u(s_w, wp.float64(0.0), T.w_h[w], T.w_n[w], T.w_curv, w)
             res[9, cw, k] = wp.cos(angle) / radius
-            res[10, cw, k] = _linear_u(Y, y0, hr, r_curv)
+            res[10, cw, k] = _linear_u(Y, y0, hr, nr, T.r_curv, w)
             res[11, cw, k] = sgn * Y
             res[12, cw, k] = zr

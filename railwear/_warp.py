@@ -75,3 +75,44 @@ def synchronize(device=None):
     dev = get_device(device)
     if dev.is_cuda:
         wp.synchronize_device(dev)
+
+
+def cpu_threads() -> int:
+    """Cores this process may run on (``os.sched_getaffinity``; ``os.cpu_count`` elsewhere)."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def launch_parts(n, device, min_part, cores=None) -> list[tuple[int, int]]:
+    """Contiguous parts ``(i0, i1)`` of ``n`` independent threads of one launch on ``device``.
+
+    A Warp CPU launch runs its threads one after another on one core (and releases the GIL
+    while it runs), so on the CPU a launch of at least ``2 min_part`` threads is cut into up
+    to ``cores`` (default :func:`cpu_threads`) parts of about equal size, each at least
+    ``min_part`` threads, to be launched side by side by :func:`run_parts`. On CUDA, and for
+    small launches, one part ``(0, n)``. The parts depend on ``n``, ``min_part`` and the
+    core count only."""
+    n = int(n)
+    k = 1
+    if n > 0 and not get_device(device).is_cuda:
+        k = max(1, min(cpu_threads() if cores is None else int(cores), n // max(int(min_part), 1)))
+    cut = np.linspace(0, n, k + 1).astype(np.int64)
+    return [(int(a), int(b)) for a, b in zip(cut[:-1], cut[1:])]
+
+
+def run_parts(fn, parts) -> list:
+    """``[fn(i0, i1) for (i0, i1) in parts]``, the parts on a pool of threads when more than one
+    (each ``fn`` launches its part; the results in the order of ``parts``; the first error
+    raised is re-raised)."""
+    parts = list(parts)
+    if len(parts) <= 1:
+        return [fn(*p) for p in parts]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(parts)) as ex:
+        futs = [ex.submit(fn, *p) for p in parts]
+        return [f.result() for f in futs]

@@ -133,6 +133,41 @@ def test_identical_trajectories_are_bit_identical(model):
     assert np.all(res.n_steps == one.n_steps[0])
 
 
+def test_launch_split_over_cores_is_the_single_launch(model, monkeypatch):
+    """On the CPU the integration and the contact-state launches are cut into parts of
+    trajectories (samples) launched side by side on the cores; every trajectory is
+    independent, so the results are bit-identical to one launch: here 7 trajectories in
+    3 parts (contact states in parts of 2 samples), each in its own curve or on its own
+    irregular track, against the same run in one launch each."""
+    import railwear._warp as rw
+    from railwear.track import Irregularities
+    from railwear.wheelset import Curve
+    from railwear.wheelset import batch as bt
+
+    rng = np.random.default_rng(5)
+    q0 = np.column_stack([rng.uniform(-6e-3, 6e-3, 7), rng.uniform(-2e-3, 2e-3, 7), np.zeros((7, 2))])
+    V = np.linspace(120.0, 160.0, 7)
+    runs = {"curves": dict(curve=[Curve(3000.0, "right"), None, Curve(2500.0, "left", 0.05)] + [None] * 4),
+            "tracks": dict(track=[Irregularities.erri("low").realise(100.0, 0.25, seed=s) if s % 2 else None
+                                  for s in range(7)], x0=rng.uniform(0.0, 5.0, 7))}
+    eng = batch_engine(model)
+    for what, kw in runs.items():
+        out = {}
+        for parts in ("one", "split"):
+            if parts == "one":
+                monkeypatch.setattr(bt, "_PART_ROWS", {"trajectories": 10**9, "samples": 10**9})
+            else:
+                monkeypatch.setattr(bt, "_PART_ROWS", {"trajectories": 1, "samples": 2})
+                monkeypatch.setattr(rw, "cpu_threads", lambda: 3)
+                assert len(rw.launch_parts(7, "cpu", 1)) == 3
+            out[parts] = eng.run(V, (0.0, 0.3), q0, rtol=1e-6, dt_out=2e-3, **kw)
+        a, b = out["one"], out["split"]
+        for name in ("states", "W_drive", "W_diss", "t_stop", "n_steps", "n_rejected", "nfev", "valid", "normal_force",
+                     "creepages", "creep_force", "s_wheel", "angle", "a", "b", "P_diss"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=f"{what}: {name}")
+        assert np.any(a.valid) and np.all(np.isfinite(a.states))
+
+
 def test_batch_result_members_are_simulation_results(model):
     """result[i] is trajectory i as a SimulationResult (the arrays the wear stage samples)."""
     res = model.simulate([140.0, 150.0], (0.0, 0.05), [Q0, (1e-3, 0, 0, 0)], dt_out=1e-3)

@@ -175,6 +175,33 @@ def test_batched_equals_scalar_over_2s(she_bogie):
     assert np.all(res.status == np.array(["finished"] * 2))
 
 
+def test_batched_equals_scalar_on_an_irregular_track(she_bogie):
+    """On an ERRI "low" track (alignment and cross-level, seeded) the scalar SciPy path takes the
+    same ``track=`` and ``x0`` as the kernel engine and agrees with it within the tolerance of the
+    ideal-track comparison above (rtol 1e-8 both: 1e-5 of each state's range over the run), from
+    an offset and from rest, the bogie starting 20 m into the track; the contact forces within
+    1e-4 of the wheel load."""
+    from railwear.track import Irregularities
+
+    tr = Irregularities.erri("low").realise(200.0, 0.25, seed=7)
+    q0 = np.zeros(12)
+    q0[0] = 2e-3
+    T, x0 = 1.0, 20.0
+    res = she_bogie.simulate(30.0, (0.0, T), np.array([q0, np.zeros(12)]), dt_out=0.01, rtol=1e-8, track=tr,
+                             x0=x0)
+    assert isinstance(res, BogieBatchResult)
+    ideal = she_bogie.simulate(30.0, (0.0, T), np.zeros(12), dt_out=0.01, rtol=1e-8)
+    for i, q in enumerate((q0, np.zeros(12))):
+        s = she_bogie.simulate(30.0, (0.0, T), q, dt_out=0.01, rtol=1e-8, track=tr, x0=x0)
+        span = np.ptp(s.states, axis=0) + 1e-12
+        assert np.all(np.abs(res.states[i] - s.states).max(axis=0) < 1e-5 * span), i
+        np.testing.assert_allclose(res[i].normal_force, s.normal_force, rtol=1e-4, atol=1e-4 * P.Q)
+    # the track moves the bogie: from rest it runs off the centre line (> 0.1 mm), unlike on the ideal track
+    assert np.max(np.abs(s.states[:, 0])) > 1e-4 and np.max(np.abs(ideal.states[:, 0])) < 1e-9
+    with pytest.raises(ParameterError, match="track"):        # the scalar path checks the track's range too
+        she_bogie.simulate(30.0, (0.0, 10.0), np.zeros(12), track=tr, x0=x0)
+
+
 def test_identical_trajectories_bit_identical(she_bogie):
     """n identical bogies give bit-identical results on the CPU, equal to the one run alone."""
     q0 = np.zeros(12)
@@ -188,9 +215,11 @@ def test_identical_trajectories_bit_identical(she_bogie):
 
 def test_left_curve_mirrors_right_curve(she_bogie):
     """A left curve is the mirror image (y, psi -> -y, -psi) of the right one: bit for bit in the
-    right-hand side (states on table nodes), and along a run into the curve within 1e-6 of each
-    state's range (the mirrored points' bilinear weights differ in the last bits, so the two
-    runs take slightly different steps: the integration tolerance, rtol 1e-8, amplified)."""
+    right-hand side (states on table nodes) and along the batched kernel's run into the curve
+    (the table's grid is exactly symmetric and its interpolation and the wheelset's force sums
+    exactly odd under the mirror: tests/test_sides.py says why); the SciPy path within 1e-6 of
+    each state's range (its sums over the contacts run left wheel first, so the two runs take
+    slightly different steps: the integration tolerance, rtol 1e-8, amplified)."""
     right, left = Curve(2500.0, "right", 0.05), Curve(2500.0, "left", 0.05)
     for q in (np.zeros(12), np.tile([0.0, 0.0, 0.01, -0.02], 3)):
         np.testing.assert_array_equal(she_bogie.rhs(0.0, q, 30.0, right), -she_bogie.rhs(0.0, -q, 30.0, left))
@@ -200,7 +229,7 @@ def test_left_curve_mirrors_right_curve(she_bogie):
     assert np.all(np.abs(r.states + m.states).max(axis=0) <= 1e-6 * scale)
     b = she_bogie.simulate(30.0, (0.0, 0.5), np.zeros((2, 12)), dt_out=0.01, curve=[right, left], rtol=1e-8,
                            contacts=False)
-    assert np.all(np.abs(b.states[0] + b.states[1]).max(axis=0) <= 1e-6 * scale)
+    np.testing.assert_array_equal(b.states[0], -b.states[1])
 
 
 @pytest.mark.parametrize("call, match", [

@@ -204,7 +204,7 @@ def test_bogie_states_and_ensemble(models):
 def test_scipy_engine_runs_the_scalar_bogie(models):
     """engine="scipy" runs the scalar BogieModel (LSODA): in the steady R 500 m curve its mean
     power matches the batched engine's within 2 % (relative L2; both integrate to rtol 1e-3 /
-    1e-5, a steady state); on an irregular track it raises a ParameterError naming the engine."""
+    1e-5, a steady state), and on an irregular track as well (the same realisation enters both)."""
     _, bg = models
     V, curve = _r500()
     kw = dict(SHORT, t_transient=0.6, t_max=0.4, t_chunk=0.4)
@@ -212,8 +212,9 @@ def test_scipy_engine_runs_the_scalar_bogie(models):
     b = mean_wear_power(bg, V, curve=curve, engine="scipy", **kw)
     assert np.linalg.norm(a.power - b.power) / np.linalg.norm(a.power) < 0.02
     tr = Irregularities.erri("low").realise(200.0, 0.25, seed=1)
-    with pytest.raises(ParameterError, match="engine='batch'"):
-        mean_wear_power(bg, V, engine="scipy", track=tr, **kw)
+    c = mean_wear_power(bg, V, curve=curve, engine="batch", track=tr, **kw)
+    d = mean_wear_power(bg, V, curve=curve, engine="scipy", track=tr, **kw)
+    assert np.linalg.norm(c.power - d.power) / np.linalg.norm(c.power) < 0.02
 
 
 # ---------------------------------------------------------------- operators and config

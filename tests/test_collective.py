@@ -140,15 +140,17 @@ def test_curve_cases_mirror_and_move_outward():
     """R = 500 m at the balanced cant of 25 m/s: the steady wheelset moves outward (y of sign -side,
     the linear steady-curving solution of docs/theory/curving.md), and with the mean of the two
     wheels a left curve wears like the right one (the symmetric pair mirrored, from the centred
-    initial state, its own mirror image)."""
+    initial state, its own mirror image): the dynamics bit for bit (tests/test_sides.py), the mean
+    power to round-off (each accumulation row sums the two wheels' strips in the other order:
+    measured 5e-16 of the peak, asked 1e-13)."""
     cfg = load_config({**FAST, "dynamics": {**FAST["dynamics"], "initial_state": [0.0, 0.0, 0.0, 0.0]}})
     curve = {"radius": 500.0, "superelevation": "balanced", "speed": 90.0}
     _, right = _evaluate(cfg.replace(case=[{**curve, "direction": "right"}]))
     _, left = _evaluate(cfg.replace(case=[{**curve, "direction": "left"}]))
     _, tangent = _evaluate(cfg.replace(case=[{"speed": 90.0}]))
     assert right.info["case_y_mean"][0] < -1e-4 and left.info["case_y_mean"][0] > 1e-4
-    assert right.info["case_y_mean"][0] == pytest.approx(-left.info["case_y_mean"][0], rel=1e-6)
-    np.testing.assert_allclose(left.rate, right.rate, rtol=1e-6, atol=1e-9 * np.max(right.rate))
+    assert right.info["case_y_mean"][0] == -left.info["case_y_mean"][0]
+    np.testing.assert_allclose(left.rate, right.rate, rtol=0, atol=1e-13 * np.max(right.rate))
     # the curve's longitudinal creep (wheels on radii R -+ e) dissipates more than the tangent's spin alone
     assert right.info["case_line_power"][0] > 1.1 * tangent.info["case_line_power"][0]
 

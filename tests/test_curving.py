@@ -177,15 +177,20 @@ def test_balanced_speed_cancels_the_unbalanced_force(model, geo):
 
 def test_mirror_symmetry(model):
     """A left curve is the mirror image (y -> -y, psi -> -psi) of the right one: at the
-    centred position (the table's own node, no interpolation round-off) bit for bit on the
-    CPU, and along a trajectory into the curve to 1e-9 of the offset (the bilinear weights of
-    mirrored points differ in the last bits)."""
+    centred position bit for bit on the CPU; the batched kernel's trajectories into the curve
+    bit for bit (the table's grid is exactly symmetric, the interpolation and the force sums
+    exactly odd under the mirror: tests/test_sides.py says why); the scalar SciPy path, whose
+    sums over the contacts run left wheel first, to 1e-9 of the offset."""
     right, left = Curve(2000.0, "right", 0.1), Curve(2000.0, "left", 0.1)
     for q in ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.01, -0.02)):
         q = np.array(q)
         np.testing.assert_array_equal(model.rhs(0.0, q, V, right), -model.rhs(0.0, -q, V, left))
         d = batch_engine(model_she(model)).derivatives(np.array([q, -q]), V, [right, left])
         np.testing.assert_array_equal(d[0, :4], -d[1, :4])
+    b = batch_engine(model_she(model)).run(V, (0.0, 0.3), np.zeros((2, 4)), dt_out=0.01, rtol=1e-8,
+                                           curve=[right, left], contacts=False)
+    assert np.abs(b.states[0, :, 0]).max() > 1e-4
+    np.testing.assert_array_equal(b.states[0], -b.states[1])
     r = model.simulate(V, (0.0, 0.5), (0, 0, 0, 0), dt_out=0.01, curve=right, rtol=1e-8)
     m = model.simulate(V, (0.0, 0.5), (0, 0, 0, 0), dt_out=0.01, curve=left, rtol=1e-8)
     assert np.abs(r.states[:, 0] + m.states[:, 0]).max() < 1e-9 * np.abs(r.states[:, 0]).max()

@@ -40,13 +40,15 @@ def _l2(a, b):
 
 def test_one_batched_trajectory_equals_scipy_path(model):
     """The same averaging window (1 s after a 0.5 s transient, flange hunting at 153 m/s from
-    6 mm) on both integrators: the means differ only by the integrators' errors. At rtol 1e-6
-    the two differ by 0.6 % (relative L2 on the profile grid; 0.1 % at 1e-8, 9 % at 1e-3: the
-    flange-contact peak moves with the amplitude), inside the 1 % asked of the batched engine."""
+    6 mm) on both integrators: the means differ only by the integrators' errors. At rtol 1e-7
+    the two differ by 0.3 % (relative L2 on the profile grid; 0.1 % at 1e-8; at 1e-6 0.8 to 1.5 %,
+    depending on the last bits of the contact table's nodes, the batched engine's own error at
+    1e-6 against 1e-8 being 1 to 1.4 %; 9 % at 1e-3: the flange-contact peak moves with the
+    amplitude), inside the 1 % asked of the batched engine."""
     kw = dict(averaging="fixed", initial_state=(6e-3, 0.0, 0.0, 0.0), t_transient=0.5, t_chunk=0.5, t_max=1.0,
               dt_sample=1e-3)
-    ref = mean_wear_power(model, 153.0, engine="scipy", sim_kw={"rtol": 1e-6}, **kw)
-    bat = mean_wear_power(model, 153.0, engine="batch", sim_kw={"rtol": 1e-6}, **kw)
+    ref = mean_wear_power(model, 153.0, engine="scipy", sim_kw={"rtol": 1e-7}, **kw)
+    bat = mean_wear_power(model, 153.0, engine="batch", sim_kw={"rtol": 1e-7}, **kw)
     assert ref.info["attractor"] == bat.info["attractor"] == "flange"
     assert bat.n_samples == ref.n_samples
     assert _l2(bat.power, ref.power) < 0.01

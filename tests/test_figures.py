@@ -13,6 +13,7 @@ geometry of a normal (perpendicular to the surfaces it separates).
 from __future__ import annotations
 
 import math
+import pathlib
 from types import SimpleNamespace
 
 import numpy as np
@@ -241,6 +242,94 @@ def test_hunting_and_phase_show_only_the_motion_after_the_transient():
     # a run without contact data still draws (no marks)
     bare = SimpleNamespace(t=res.t, y=res.y, psi=res.psi, V=60.0)
     assert len(plots.plot_hunting(bare, t_transient=t_tr).axes) == 2
+
+
+def _fake_bogie_run():
+    """A bogie run (BogieSimulationResult) whose leading wheelset is :func:`_fake_run` and whose
+    trailing wheelset runs at half its shift and yaw, never in flange contact."""
+    from railwear.wheelset import BogieSimulationResult
+
+    a = _fake_run()
+    n = a.t.size
+    states = np.zeros((n, 12))
+    states[:, 0], states[:, 1] = a.y, a.psi
+    states[:, 4], states[:, 5] = 0.5 * a.y, 0.5 * a.psi
+    valid = np.stack([a.valid, a.valid & np.array([True, False])])
+    angle = np.stack([a.angle, np.full_like(a.angle, 0.05)])
+    N = np.stack([a.normal_force, np.where(valid[1], 5e4, 0.0)])
+    z = np.zeros((2, n, 2, 2))
+    zs = np.zeros((2, n))
+    return BogieSimulationResult(V=a.V, t=a.t, states=states, valid=valid, creepages=np.zeros((2, n, 2, 2, 3)),
+                                 normal_force=N, creep_force=np.zeros((2, n, 2, 2, 3)), s_wheel=z, y_wheel=z,
+                                 angle=angle, radius=z, a=z, b=z, roll=zs, P_diss=zs, P_drive=zs, s_rail=z), a
+
+
+def test_hunting_and_phase_of_a_bogie_draw_both_wheelsets_labelled():
+    """A bogie's run: the hunting and phase figures draw the leading and the trailing wheelset,
+    each labelled, each line the wheelset's own motion after the transient; the flange marks
+    are the leading wheelset's (the trailing one never flanges here)."""
+    run, lead = _fake_bogie_run()
+    t_tr = 1.2
+    after = run.t >= t_tr
+    fig = plots.plot_hunting(run, t_transient=t_tr)
+    ax_y, ax_psi, ax_angle = fig.axes
+    for ax, field in ((ax_y, lead.y), (ax_psi, lead.psi)):
+        lines = {ln.get_label(): ln for ln in ax.lines}
+        np.testing.assert_allclose(lines["leading wheelset"].get_ydata(), 1e3 * field[after])
+        np.testing.assert_allclose(lines["trailing wheelset"].get_ydata(), 0.5e3 * field[after])
+    tx, ty = _line(ax_y, "flange-leading-right")
+    np.testing.assert_allclose(ty, 1e3 * lead.y[after & (lead.y > 5e-3)])
+    assert not [ln for ln in ax_y.lines if str(ln.get_gid()).startswith("flange-trailing")]
+    assert {f"{w} wheelset, {s} wheel" for w in ("leading", "trailing") for s in ("left", "right")} <= \
+        {ln.get_label() for ln in ax_angle.lines}
+    assert "bogie" in fig.get_suptitle() and "leading and trailing" in fig.get_suptitle()
+    f2 = plots.plot_phase(run, t_transient=t_tr)
+    ax = f2.axes[0]
+    lines = {ln.get_label(): ln for ln in ax.lines}
+    np.testing.assert_allclose(lines["leading wheelset"].get_xdata(), 1e3 * lead.y[after])
+    np.testing.assert_allclose(lines["trailing wheelset"].get_ydata(), 0.5e3 * lead.psi[after])
+    assert "trajectory" not in lines and "leading and trailing" in ax.get_title()
+    _line(ax, "flange-leading-left")
+
+
+def test_stage_figures_of_a_bogie_study_draw_both_wheelsets(tmp_path, monkeypatch):
+    """A bogie study (vehicle.model = "bogie"): its stage figures' hunting and phase plots are of
+    the bogie's run, both wheelsets labelled (leading, trailing) in every one of them; the run is
+    the bogie's (the two wheelsets' motions differ). The geometry figures (the same for a
+    wheelset and a bogie) are left out here to keep the test short."""
+    from railwear.cli import geometry as cgeometry
+    from railwear.cli.plot import stage_figures
+    from railwear.study import read_results, run_study
+
+    cfg = dict(study={"distance": 20.0}, vehicle={"model": "bogie"}, wheel={"resample": 1.0},
+               geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
+               dynamics={"averaging": "fixed", "t_transient": 0.3, "t_chunk": 0.15, "t_max": 0.3},
+               contact={"nx": 8, "ny": 8}, output={"figures": False, "stage_figures": False})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")           # the short means part (not the point here)
+        res = run_study(cfg, outdir=tmp_path / "study", progress=False, device="cpu")
+    drawn = {}
+
+    def save(fig, path, **kw):
+        drawn[pathlib.Path(path).name] = fig
+        return pathlib.Path(path)
+
+    monkeypatch.setattr(plots, "save_figure", save)
+    monkeypatch.setattr(cgeometry, "draw_geometry", lambda *a, **k: [])
+    stage_figures(read_results(res.path), tmp_path / "figs")
+    names = ("hunting_initial.png", "phase_initial.png", "hunting_final.png", "phase_final.png")
+    assert set(names) <= set(drawn)
+    for name in names:
+        fig = drawn[name]
+        labels = [ln.get_label() for ax in fig.axes for ln in ax.lines]
+        assert labels.count("leading wheelset") >= 1 and labels.count("trailing wheelset") >= 1, name
+        assert "trajectory" not in labels and "lateral shift" not in labels, name
+    ax_y = drawn["hunting_initial.png"].axes[0]
+    y = {ln.get_label(): np.asarray(ln.get_ydata()) for ln in ax_y.lines}
+    assert y["leading wheelset"].shape == y["trailing wheelset"].shape
+    assert np.max(np.abs(y["leading wheelset"] - y["trailing wheelset"])) > 1e-3   # > 1 µm apart: two bodies
 
 
 # ---------------------------------------------------------------- Fig. 11

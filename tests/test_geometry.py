@@ -199,19 +199,23 @@ def test_solve_warp_equals_numpy(s1002_uic60):
 
 
 def test_mirror_symmetry(s1002_uic60):
+    """The mirrored position gives the mirrored result bit for bit: the left wheel is evaluated
+    as a right wheel at (-y, -yaw, -roll), every step of the roll iteration is odd under the
+    mirror (F -> -F, sums of two terms that commute exactly), so nothing but exact negations
+    separates the two solves (CPU and CUDA alike: the same operations per wheel)."""
     geo = s1002_uic60
     y = np.array([0.0005, 0.002, 0.0045, 0.0062, 0.008])
     yaw = np.array([0.0, 0.004, -0.003, 0.002, 0.0])
-    a = geo.solve(y, yaw)
-    b = geo.solve(-y, -yaw)
-    # left <-> right; round-off level (same kernel, mirrored inputs)
-    for name in ("radius", "y_wheel", "s_wheel", "y_rail", "angle", "x_contact", "gap"):
-        np.testing.assert_allclose(getattr(a, name)[:, 0], getattr(b, name)[:, 1], rtol=0, atol=1e-12, err_msg=name)
-        np.testing.assert_allclose(getattr(a, name)[:, 1], getattr(b, name)[:, 0], rtol=0, atol=1e-12, err_msg=name)
-    np.testing.assert_allclose(a.y_track[:, 0], -b.y_track[:, 1], atol=1e-12)
-    np.testing.assert_allclose(a.delta_r, -b.delta_r, atol=1e-12)
-    np.testing.assert_allclose(a.roll, -b.roll, atol=1e-12)
-    np.testing.assert_allclose(a.dz, b.dz, atol=1e-12)
+    for backend in ("warp", "numpy"):
+        a = geo.solve(y, yaw, backend=backend)
+        b = geo.solve(-y, -yaw, backend=backend)
+        for name in ("radius", "y_wheel", "s_wheel", "y_rail", "s_rail", "angle", "x_contact", "gap", "valid",
+                     "curv_wheel_lat", "curv_rail_lat", "z_track"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name)[:, ::-1], err_msg=name)
+        np.testing.assert_array_equal(a.y_track, -b.y_track[:, ::-1])
+        np.testing.assert_array_equal(a.delta_r, -b.delta_r)
+        np.testing.assert_array_equal(a.roll, -b.roll)
+        np.testing.assert_array_equal(a.dz, b.dz)
     c = geo.solve(0.0, 0.0)
     assert abs(c.delta_r[0]) < 1e-15 and abs(c.roll[0]) < 1e-15 and abs(c.dz[0]) < 1e-15
     # centred, yawed: x_contact antisymmetric in yaw

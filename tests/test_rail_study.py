@@ -59,6 +59,68 @@ def test_rail_study_folder_rules(rail_only):
         run_study(other, outdir=rail_only.outdir, resume=True, progress=False, device="cpu")
 
 
+def _datasets(path):
+    """{name: array} of every dataset of an HDF5 file."""
+    import h5py
+
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
+def _interrupt_rail_after(monkeypatch, n):
+    """The rail operator raises KeyboardInterrupt (as a Ctrl-C would) at its (n+1)-th evaluation."""
+    from railwear.evolution import RailWearOperator
+
+    real, count = RailWearOperator.evaluate, [0]
+
+    def evaluate(self, passages, w):
+        if count[0] >= n:
+            raise KeyboardInterrupt("interrupted by the test")
+        count[0] += 1
+        return real(self, passages, w)
+
+    monkeypatch.setattr(RailWearOperator, "evaluate", evaluate)
+
+
+def test_rail_study_is_checkpointed_and_resumes_bit_identically(rail_only, tmp_path, monkeypatch):
+    """A rail study interrupted at its 7th operator evaluation (rk12: two per accepted step, so
+    after two or three steps of the six) leaves its checkpoint (base file + journal records) and
+    no result; the folder rules are the wheel study's; the resumed run ends with rail.h5 datasets
+    bit-identical to the uninterrupted run's (CPU), and removes the checkpoint."""
+    from railwear.study import journal_path, read_results
+    from railwear.study.rail_study import RAIL_CHECKPOINT_NAME
+
+    out = tmp_path / "killed"
+    _interrupt_rail_after(monkeypatch, 6)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(FAST, outdir=out, progress=False, device="cpu")
+    monkeypatch.undo()
+    ck = out / RAIL_CHECKPOINT_NAME
+    assert ck.exists() and journal_path(ck).exists() and not (out / RAIL_RESULT_NAME).exists()
+    part = read_results(ck)                      # the journal applied: two steps, in axle passages
+    ref = read_rail_results(rail_only.path)
+    n = part["steps"]["h"].size                  # (the last step's state is recorded when the run goes on)
+    assert 2 <= n < ref.passages.size - 1 and part["distance"].size in (n, n + 1)
+    np.testing.assert_array_equal(part["steps"]["distance"], ref.passages[1:n + 1])
+    np.testing.assert_array_equal(part["distance"], ref.passages[:part["distance"].size])
+    # a fresh start refuses the checkpoint; a changed config may not resume it
+    with pytest.raises(CheckpointError, match="checkpoint of this rail study.*--resume"):
+        run_study(FAST, outdir=out, progress=False, device="cpu")
+    other = {**FAST, "rail": {**FAST["rail"], "mgt": 0.3}}
+    with pytest.raises(CheckpointError, match="different study config"):
+        run_study(other, outdir=out, resume=True, progress=False, device="cpu")
+    res = run_study(FAST, outdir=out, resume=True, progress=False, device="cpu")
+    a, b = _datasets(rail_only.path), _datasets(res.path)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].shape == b[k].shape and a[k].tobytes() == b[k].tobytes(), f"{k} differs"
+    assert not ck.exists() and not journal_path(ck).exists()
+    with pytest.raises(CheckpointError, match="nothing to resume"):
+        run_study(FAST, outdir=tmp_path / "empty", resume=True, progress=False, device="cpu")
+
+
 def test_rail_figures_are_drawn(rail_only, tmp_path):
     from railwear.cli.plot import draw_study
 
@@ -67,15 +129,53 @@ def test_rail_figures_are_drawn(rail_only, tmp_path):
     assert all(p.stat().st_size > 1000 for p in made)
 
 
-def test_both_wears_the_rail_under_the_worn_wheels(tmp_path):
-    cfg = {**FAST, "study": {"distance": 20.0, "wear": "both"}, "rail": {**FAST["rail"], "population": 2}}
-    res = run_study(cfg, outdir=tmp_path, progress=False, device="cpu")
-    assert res.path.name == "study.h5" and res.rail_path == tmp_path / RAIL_RESULT_NAME
+#: the wheel study, then the rail under two of its wheels
+BOTH = {**FAST, "study": {"distance": 20.0, "wear": "both"}, "rail": {**FAST["rail"], "population": 2}}
+
+
+@pytest.fixture(scope="module")
+def both_run(tmp_path_factory):
+    return run_study(BOTH, outdir=tmp_path_factory.mktemp("both"), progress=False, device="cpu")
+
+
+def test_both_wears_the_rail_under_the_worn_wheels(both_run):
+    res = both_run
+    assert res.path.name == "study.h5" and res.rail_path == res.outdir / RAIL_RESULT_NAME
     rr = res.read_rail()
     wr = res.read()
     assert len(rr.wheels) == 2 and rr.wheels[0].startswith("wheel worn over 0 km")
     assert rr.wheels[-1] == f"wheel worn over {wr.distance[-1] / 1e3:.0f} km"
     assert np.max(rr.w[-1]) > 0
+
+
+@pytest.mark.long  # about 15 s: a wheel study and a rail study, interrupted and resumed
+def test_both_resumes_the_rail_part_from_its_checkpoint(both_run, tmp_path, monkeypatch):
+    """``wear = "both"`` interrupted inside its rail part: the wheel study is finished (its checkpoint
+    at the end), the rail study's checkpoint holds its accepted steps; the resumed run continues
+    the rail part from there (fewer rail evaluations than a whole rail study) and ends with the
+    same rail.h5 and study.h5 datasets as the uninterrupted run, bit for bit (CPU)."""
+    from railwear.evolution import RailWearOperator
+    from railwear.study import CHECKPOINT_NAME, read_results
+    from railwear.study.rail_study import RAIL_CHECKPOINT_NAME
+
+    out = tmp_path / "killed"
+    _interrupt_rail_after(monkeypatch, 6)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(BOTH, outdir=out, progress=False, device="cpu")
+    monkeypatch.undo()
+    assert (out / CHECKPOINT_NAME).exists() and (out / RAIL_CHECKPOINT_NAME).exists()
+    done = read_results(out / RAIL_CHECKPOINT_NAME)["steps"]["h"].size
+    assert done >= 2
+    real, calls = RailWearOperator.evaluate, []
+    monkeypatch.setattr(RailWearOperator, "evaluate", lambda self, n, w: calls.append(n) or real(self, n, w))
+    res = run_study(BOTH, outdir=out, resume=True, progress=False, device="cpu")
+    assert min(calls) > 0.0                       # continued from the checkpoint, not from the new rail
+    for a, b in ((both_run.rail_path, res.rail_path), (both_run.path, res.path)):
+        da, db = _datasets(a), _datasets(b)
+        assert da.keys() == db.keys()
+        for k in da:
+            assert da[k].shape == db[k].shape and da[k].tobytes() == db[k].tobytes(), f"{b.name}: {k} differs"
+    assert not (out / RAIL_CHECKPOINT_NAME).exists() and not (out / CHECKPOINT_NAME).exists()
 
 
 def test_population_of_a_wheel_study(tmp_path):

@@ -294,3 +294,51 @@ def test_other_laws_apply_cell_by_cell():
     b, _ = _sums(smp, S_GRID, law=energy)
     assert np.max(a[1]) > 0
     np.testing.assert_allclose(a[1], b[1], rtol=1e-9, atol=1e-12 * np.max(b[1]))
+
+
+def test_integrator_messages_count_axle_passages():
+    """The rail's evolution runs over axle passages: the integrator's variable (PASSAGES) puts its
+    unit into the step-size collapse, the max_steps stop and the bad-rate errors; the default is
+    the wheel's running distance in metres. A rate that changes with every evaluation has no
+    smooth solution, so the error control rejects until the step falls below min_step."""
+    from railwear.errors import ConvergenceError, StepSizeError
+    from railwear.evolution import DISTANCE, PASSAGES, integrate
+
+    n = 5
+    calls = {"k": 0}
+
+    def F(d, w):
+        calls["k"] += 1
+        return np.full(n, 1e-11 * calls["k"])
+
+    kw = dict(rtol=1e-6, atol=1e-12, first_step=1e4, min_step=1e3)
+    with pytest.raises(StepSizeError) as e:
+        integrate(F, np.zeros(n), 1e5, "rk12", variable=PASSAGES, **kw)
+    msg = str(e.value)
+    assert "passages (< min_step 1e+03 passages) at n = 0 passages" in msg and " m (" not in msg
+    calls["k"] = 0
+    with pytest.raises(StepSizeError, match=r"1e\+03 m\) at d = 0 m"):          # the default: metres
+        integrate(F, np.zeros(n), 1e5, "rk12", **kw)
+    # the depth cap names the rate per passage
+    with pytest.raises(StepSizeError, match=r"peak wear rate 0\.001 m/passage.*= 10 passages"):
+        integrate(lambda d, w: np.full(n, 1e-3), np.zeros(n), 1e5, "euler", step=1e4, min_step=100.0,
+                  max_depth_per_step=0.01, variable=PASSAGES)
+    r = integrate(lambda d, w: np.zeros(n), np.zeros(n), 1e5, "euler", step=1e4, max_steps=2, throw=False,
+                  variable=PASSAGES)
+    assert r.message == "stopped after max_steps = 2 accepted steps at n = 20000 passages of 100000 passages"
+    with pytest.raises(ConvergenceError, match="at n = 0 passages"):
+        integrate(lambda d, w: np.full(n, np.nan), np.zeros(n), 1e5, "euler", step=1e4, variable=PASSAGES)
+    with pytest.raises(ParameterError, match="traffic in axle passages.*passages"):
+        integrate(F, np.zeros(n), -1.0, "euler", step=1e4, variable=PASSAGES)
+    with pytest.raises(ParameterError, match="variable"):
+        integrate(F, np.zeros(n), 1e5, "euler", step=1e4, variable="passages")
+    assert DISTANCE.at(1.5e4) == "d = 15000 m"
+
+
+def test_rail_study_integrator_counts_passages():
+    from railwear.evolution import PASSAGES
+    from railwear.study import load_config
+    from railwear.study.rail_study import rail_integrator
+
+    integ = rail_integrator(load_config({"study": {"wear": "rail"}}), 2.0e5)
+    assert integ.variable is PASSAGES and integ.min_step == pytest.approx(0.2)

@@ -398,7 +398,7 @@ def test_averaging_settings():
 
     a = Averaging()
     assert (a.averaging, a.tol, a.t_transient, a.t_chunk, a.dt_sample, a.t_max) == \
-        ("converge", 0.02, 2.0, 0.5, 5e-4, 30.0)
+        ("converge", 0.02, 2.0, 0.5, 1e-3, 30.0)
     assert (a.initial_state, a.normal, a.tangential, a.nx, a.ny) == ((2e-3, 0.0, 0.0, 0.0), "hertz", "fastsim", 16, 16)
     units = {f.name: quantity_of(f).unit for f in dataclasses.fields(Averaging)}
     assert all(units[k] == "s" for k in ("t_transient", "t_chunk", "dt_sample", "t_max"))

@@ -15,8 +15,10 @@ Writes into the output folder (default: the result file's folder):
 and, when the file holds the profiles (a wheelset study) and --no-stages is
 not given, the earlier stages' figures of the new and of the final worn wheel:
 geometry_initial/ and geometry_final/ (the figures of 'railwear geometry')
-and hunting_*.png, phase_*.png (Figs. 9-10): a wheelset run at the study's
-speed from the study's initial state, drawn after the study's transient
+and hunting_*.png, phase_*.png (Figs. 9-10): a run of the study's vehicle
+(vehicle.model: the wheelset, or the bogie, whose figures draw both its
+wheelsets, leading and trailing, labelled) at the study's speed from the
+study's initial state, drawn after the study's transient
 (dynamics.t_transient) over the window the study's mean was taken over (the
 recorded averaging time, at most 2 s), flange contact marked.
 """
@@ -78,10 +80,14 @@ def stage_window(r, record, cfg) -> tuple:
 
 
 def _wheelset_run(wheel, rail, setup, cfg, V, t_transient, window):
-    """A wheelset run over ``t_transient + window`` [s] on a pair, from the study's initial state, with
-    the study's wheelset, creep law and table grids (output every :data:`STAGE_DT` s at most)."""
+    """A run of the study's vehicle over ``t_transient + window`` [s] on a pair, from the study's initial
+    state, with the study's wheelset, creep law and table grids (output every :data:`STAGE_DT` s at most):
+    the wheelset's, or for ``vehicle.model = "bogie"`` the bogie's (both wheelsets in the frame of the
+    ``[bogie]`` parameters; a 4-component initial state is that of each of its three bodies, as in the
+    wear stage)."""
     from ..geometry import WheelRailGeometry
-    from ..wheelset import WheelsetModel, WheelsetParams
+    from ..study import bogie_params
+    from ..wheelset import N_BOGIE_STATE, BogieModel, WheelsetModel, WheelsetParams
 
     geo = WheelRailGeometry(wheel, rail, setup, grid=cfg.si("geometry", "grid"))
     params = WheelsetParams(**{k: cfg.si("vehicle", k) for k in cfg["vehicle"] if k != "model"})
@@ -89,6 +95,10 @@ def _wheelset_run(wheel, rail, setup, cfg, V, t_transient, window):
                 if cfg["geometry"][k] is not None}
     model = WheelsetModel(geo, params, contact_law=cfg["contact"]["law"], **model_kw)
     x0 = cfg["dynamics"]["initial_state"]
+    if cfg["vehicle"].get("model", "wheelset") == "bogie":
+        model = BogieModel(model, bogie_params(cfg))
+        if np.size(x0) == 4:
+            x0 = np.tile(np.asarray(x0, dtype=np.float64), N_BOGIE_STATE // 4)
     t_end = t_transient + window
     dt = min(float(cfg.si("dynamics", "dt_sample")), STAGE_DT)
     return model.simulate(V, (0.0, t_end), x0, t_eval=np.linspace(0.0, t_end, int(round(t_end / dt)) + 1))
@@ -99,9 +109,10 @@ def stage_figures(r, out) -> list:
 
     * contact geometry (:func:`railwear.cli.geometry.draw_geometry`) of the new and of
       the final worn wheel -> ``geometry_initial/``, ``geometry_final/``;
-    * wheelset (Figs. 9-10): hunting time history and phase plot of a run at the
-      study's speed from its initial state on each profile, drawn after the study's
-      transient over the window of :func:`stage_window`, flange contact marked ->
+    * wheelset (Figs. 9-10): hunting time history and phase plot of a run of the study's
+      vehicle (its wheelset, or its bogie: both wheelsets drawn, labelled leading and
+      trailing) at the study's speed from its initial state on each profile, drawn after
+      the study's transient over the window of :func:`stage_window`, flange contact marked ->
       ``hunting_initial.png``, ``phase_initial.png``, ``hunting_final.png``,
       ``phase_final.png``.
 

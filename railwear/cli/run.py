@@ -17,10 +17,10 @@ load collective) into ./railwear-NAME. The output folder receives:
                      'railwear plot'
 
 After every accepted step the runner commits a checkpoint (checkpoint.h5
-and its journal); --resume continues a killed run from it and ends with the
-same result as an uninterrupted run. The run is complete once its figures are
-drawn: the checkpoint is removed only then, so --resume after a kill in the
-figure stage draws them. The output folder holds one study: it is locked
+and its journal; the rail study's: rail_checkpoint.h5); --resume continues a
+killed run from it and ends with the same result as an uninterrupted run.
+The run is complete once its figures are drawn: the checkpoint is removed
+only then, so --resume after a kill in the figure stage draws them. The output folder holds one study: it is locked
 while a run is in it (a second run into it is refused, naming the first),
 and a folder that holds a checkpoint or a result is not started over unless
 told: --resume continues (or finishes) it, --overwrite discards it. The

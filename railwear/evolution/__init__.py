@@ -25,7 +25,9 @@ Modules
   (a running condition and its share of the distance) and
   :class:`CollectiveOperator` (the weighted sum of the cases' wear rates).
 * :mod:`~railwear.evolution.integrators` -- the integrators, :func:`integrate`
-  and :class:`EvolutionResult`.
+  and :class:`EvolutionResult`; their independent variable (:class:`Variable`:
+  :data:`DISTANCE` in metres by default, :data:`PASSAGES` for the rail) names
+  the unit of their steps and messages.
 * :mod:`~railwear.evolution.tableau` -- Butcher tableaus, the step-size
   controller and the (fixed) floating-point order of the stage sums.
 * :mod:`~railwear.evolution.diagnostics` -- quadrature weights, the
@@ -98,11 +100,15 @@ from .integrators import (
     Smoothed,
     StepController,
     StepOutcome,
+    Variable,
+    DISTANCE,
+    PASSAGES,
     integrate,
     make_integrator,
 )
 from .rail import (GAUGE_FACE_DEPTH, RailMeasures, RailStudyResult, RailWearOperator, mgt_per_passage,
-                   rail_measures, run_rail_study)
+                   rail_measures, rail_study_result, run_rail_study)
+from .sides import SIDES, WHEELS, mean_sides, split_sides
 from .collective import BALANCED_CANT_LIMIT, CASE_INFO, CollectiveOperator, LoadCase, balanced_superelevation
 from .operators import (
     GEOMETRY_OPTIONS,
@@ -125,12 +131,13 @@ from .operators import (
 __all__ = [
     "integrate", "EvolutionResult", "STATUSES", "make_integrator", "METHODS",
     "Integrator", "ExplicitRungeKutta", "Euler", "Heun", "RK12", "RK23", "Smoothed",
-    "ButcherTableau", "StepController", "IntegratorState", "StepOutcome",
+    "ButcherTableau", "StepController", "IntegratorState", "StepOutcome", "Variable", "DISTANCE", "PASSAGES",
     "Evaluation", "PowerOperator", "SyntheticOperator", "WearOperator", "as_operator",
     "GEOMETRY_OPTIONS", "MODEL_OPTIONS", "POWER_OPTIONS",
     "UNIQUENESS_STATES", "UNIQUENESS_TOL", "UNIQUENESS_KW", "MEAN_INFO", "MEMBER_INFO", "PHASE_POINTS", "phase_window",
     "CollectiveOperator", "LoadCase", "balanced_superelevation", "BALANCED_CANT_LIMIT", "CASE_INFO",
     "cell_weights", "laplacian", "worn_volume", "total_variation", "high_wavenumber_energy",
-    "RailWearOperator", "RailMeasures", "rail_measures", "RailStudyResult", "run_rail_study", "mgt_per_passage",
-    "GAUGE_FACE_DEPTH",
+    "RailWearOperator", "RailMeasures", "rail_measures", "RailStudyResult", "run_rail_study", "rail_study_result",
+    "mgt_per_passage",
+    "GAUGE_FACE_DEPTH", "WHEELS", "SIDES", "mean_sides", "split_sides",
 ]

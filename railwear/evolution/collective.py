@@ -40,6 +40,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..geometry import WheelRailGeometry
 from ..track import Irregularities
 from ..wear import ATTRACTORS, Averaging, mean_wear_power, mean_wear_powers
+from .sides import mean_sides
 from ..wheelset import GRAVITY, Curve, check_speed
 from .operators import MEMBER_INFO, Evaluation, WearOperator, phase_window
 
@@ -277,8 +278,8 @@ class CollectiveOperator(WearOperator):
         mus = [self.params.mu if c.mu is None else c.mu for c in self.cases]
         laws = [self.laws[i] if self.cellwise else None for i in range(len(self.cases))]
         if not self.batched:
-            return [mean_wear_power(models[mus[i]], c.V, wear_law=laws[i], **self.power_kw, **self._case_kw(i))
-                    for i, c in enumerate(self.cases)]
+            return [mean_wear_power(models[mus[i]], c.V, wear_law=laws[i], wheels=self.wheels, **self.power_kw,
+                                    **self._case_kw(i)) for i, c in enumerate(self.cases)]
         groups = []                                    # [(mu, law, [case indices])]
         for i in range(len(self.cases)):
             g = next((g for g in groups if g[0] == mus[i] and g[1] is laws[i]), None)
@@ -289,7 +290,8 @@ class CollectiveOperator(WearOperator):
         wps = [None] * len(self.cases)
         for mu, law, idx in groups:
             runs = [{"V": self.cases[i].V, **self._case_kw(i)} for i in idx]
-            for i, wp in zip(idx, mean_wear_powers(models[mu], runs, wear_law=law, **self.power_kw)):
+            for i, wp in zip(idx, mean_wear_powers(models[mu], runs, wear_law=law, wheels=self.wheels,
+                                                   **self.power_kw)):
                 wps[i] = wp
         return wps
 
@@ -314,7 +316,7 @@ class CollectiveOperator(WearOperator):
         [W/m^2], each case's power of the leading and the trailing wheelset.
         """
         t0 = time.perf_counter()
-        worn = self.worn_profile(w)
+        worn = self.worn_profiles(w)
         t1 = time.perf_counter()
         geo = WheelRailGeometry(worn, self.rail, self.setup, device=self.device, **self.geometry_kw)
         t2 = time.perf_counter()
@@ -327,9 +329,9 @@ class CollectiveOperator(WearOperator):
         for i, c in enumerate(self.cases):
             model = models[self.params.mu if c.mu is None else c.mu]
             wp = wps[i]
-            P_cases.append(self._to_reference(wp.power, np.asarray(wp.s)))
+            P_cases.append(self._side_field(wp, "wheel_power", wp.power))
             if self.cellwise:
-                cells.append(self._to_reference(wp.rate, np.asarray(wp.s)))
+                cells.append(self._side_field(wp, "wheel_rate", wp.rate))
             if check:
                 tc = time.perf_counter()
                 run_kw = self._case_kw(i)
@@ -354,7 +356,7 @@ class CollectiveOperator(WearOperator):
             self.timings["uniqueness"] += t_check
         if self.cellwise:  # the laws applied cell by cell: each case's depth rate [m/s] (evaluate takes it)
             info["case_depth_rate"] = np.array(cells)
-        self._diagnostics(geo, worn, info)
+        self._diagnostics(geo, worn, info, w)
         t5 = time.perf_counter()
         for k, dt in zip(self.timings, (t1 - t0, t2 - t1, t3 - t2, t4 - t3 - t_check, t5 - t4)):
             self.timings[k] += dt
@@ -368,7 +370,7 @@ class CollectiveOperator(WearOperator):
         w = np.asarray(w, dtype=np.float64)
         P, info, P_cases = self.power(d, w)
         self.n_evals += 1
-        if P_cases.shape != (len(self.cases),) + self.s.shape or not np.all(np.isfinite(P_cases)):
+        if P_cases.shape != (len(self.cases), self.n_state) or not np.all(np.isfinite(P_cases)):
             raise ConvergenceError(f"mean power of a load case on the worn profile at d = {d:.6g} m is not finite or "
                                    f"has the wrong shape {P_cases.shape}")
         cell = info.pop("case_depth_rate", None)  # cellwise: the laws applied in the patches
@@ -382,7 +384,9 @@ class CollectiveOperator(WearOperator):
         for k in range(1, len(self.cases)):
             rate = rate + self.weights[k] * rates[k]
             energy = energy + self.weights[k] * (P_cases[k] / self.cases[k].V)
-        info["case_rate"] = rates
+        info["case_rate"] = mean_sides(rates, self.s.size)
+        if self.wheels == "each":   # (n_cases, 2, n) each wheel's rate; case_rate is the mean wheel's
+            info["case_wheel_rate"] = rates.reshape(len(self.cases), 2, self.s.size)
         return Evaluation(rate=rate, energy_rate=energy, power=P, info=info)
 
     # ------------------------------------------------------------------ info
@@ -414,6 +418,11 @@ class CollectiveOperator(WearOperator):
     def _case_info(self, wps, P_cases) -> dict:
         cs = self.cases
         ds = np.diff(self.s)
+        n = self.s.size
+        if self.wheels == "each":   # the cases' arrays of the mean wheel; each wheel's as case_wheel_*
+            P_cases = np.asarray(P_cases, dtype=np.float64)
+            wheel_power = P_cases.reshape(len(cs), 2, n)
+            P_cases = mean_sides(P_cases, n)
         info = {"case_weight": self.weights.copy(), "case_time_share": self.time_shares.copy(),
                 "case_speed": np.array([c.V for c in cs]),
                 "case_radius": np.array([math.inf if c.curve is None else c.curve.radius for c in cs]),
@@ -431,6 +440,8 @@ class CollectiveOperator(WearOperator):
         for k in ("motion_code", "attractor_code", "amplitude", "y_mean", "flange_fraction", "share_centred",
                   "share_tread", "share_flange", "spread_l2"):
             info[f"case_{k}"] = np.array([float(wp.info[k]) for wp in wps])
+        if self.wheels == "each":
+            info["case_wheel_power"] = wheel_power
         return info
 
     def _worst_check(self, checks) -> dict:

@@ -1,5 +1,10 @@
 """Integrators of the wear evolution ``dw/dd = F(d, w)`` over the running distance ``d`` [m].
 
+The independent variable is the running distance [m] unless the integrator is
+given another (:class:`Variable`: the rail's wear runs over the traffic in axle
+passages, :data:`PASSAGES`); its steps, bounds, messages and errors are in
+that variable's unit.
+
 The explicit Runge-Kutta methods are Butcher tableaus (:class:`ButcherTableau`)
 run by one class, :class:`ExplicitRungeKutta`; a tableau with embedded
 weights ``b_hat`` makes the method adaptive, with the step-size control of a
@@ -30,7 +35,7 @@ from .tableau import ButcherTableau, StepController, stage_energy, stage_increme
 __all__ = [
     "ButcherTableau", "StepController", "IntegratorState", "StepOutcome", "Integrator", "ExplicitRungeKutta",
     "Euler", "Heun", "RK12", "RK23", "Smoothed", "METHODS", "make_integrator", "integrate", "EvolutionResult",
-    "STATUSES",
+    "STATUSES", "Variable", "DISTANCE", "PASSAGES",
 ]
 
 #: A step within this fraction of the remaining distance ends the run exactly.
@@ -39,6 +44,48 @@ END_SNAP = 1e-12
 END_TOLERANCE = 1e-9
 #: Relative slack [-] on ``max_depth_per_step`` when an adaptive step is checked against it.
 CAP_SLACK = 1e-9
+
+
+# --------------------------------------------------------------------------- the independent variable
+
+@dataclass(frozen=True)
+class Variable:
+    """The independent variable of an integration, as its messages and errors name it.
+
+    Attributes
+    ----------
+    symbol : str
+        Its symbol (``"d"``).
+    unit : str
+        Its unit after a number (``"m"``, ``"passages"``).
+    name : str
+        What it is, in words (``"running distance"``).
+    per : str
+        Its unit after "per" in a rate (``"m"`` in m/m, ``"passage"`` in m/passage).
+    """
+
+    symbol: str = "d"
+    unit: str = "m"
+    name: str = "running distance"
+    per: str = "m"
+
+    def at(self, x) -> str:
+        """``"d = 1.5e+04 m"``: the value ``x`` in words."""
+        return f"{self.symbol} = {float(x):.6g} {self.unit}"
+
+
+#: The running distance [m] (the wheel's wear evolution; the default).
+DISTANCE = Variable()
+#: The traffic in axle passages (the rail's wear evolution, :class:`railwear.evolution.RailWearOperator`).
+PASSAGES = Variable(symbol="n", unit="passages", name="traffic in axle passages", per="passage")
+
+
+def _variable(v) -> Variable:
+    if v is None:
+        return DISTANCE
+    if not isinstance(v, Variable):
+        raise ParameterError(f"variable must be a railwear.evolution.Variable (e.g. DISTANCE, PASSAGES), got {v!r}")
+    return v
 
 
 # --------------------------------------------------------------------------- state and steps
@@ -126,6 +173,10 @@ class Integrator:
         The whole distance ``D`` [m] of the run (``"smoothed"``: ``eps = ell^2 h / D``).
     controller : StepController, optional
         Step-size control constants of the adaptive methods.
+    variable : Variable, optional
+        The independent variable (default :data:`DISTANCE`, metres of running
+        distance): ``step``, ``min_step``, ``max_step``, ``first_step`` and
+        ``total_distance`` are in its unit, and so are the messages.
     """
 
     name = "base"
@@ -134,7 +185,8 @@ class Integrator:
 
     def __init__(self, *, step=None, max_depth_per_step=None, min_step=1.0, max_step=None,
                  first_step=None, rtol=1e-2, atol=1e-6, s=None, smoothing_length=0.0,
-                 total_distance=None, controller=None):
+                 total_distance=None, controller=None, variable=None):
+        self.variable = _variable(variable)
         self.fixed_step = None if step is None else float(step)
         self.cap = None if max_depth_per_step is None else float(max_depth_per_step)
         self.min_step = float(min_step)
@@ -167,7 +219,7 @@ class Integrator:
     def _eval(self, op, state, d, w):
         ev = op.evaluate(d, w)
         state.n_evals += 1
-        checked_rate(ev.rate, w.size, f"d = {d:.6g} m")
+        checked_rate(ev.rate, w.size, self.variable.at(d))
         return ev
 
     def ensure_f0(self, op, state):
@@ -193,11 +245,12 @@ class Integrator:
 
     def _collapse_message(self, h, state, rejected, cause, *, peak=None, err=None):
         """The StepSizeError text, naming the limit that forced the step below ``min_step``."""
-        head = (f"step size collapsed to {h:.3g} m (< min_step {self.min_step:.3g} m) at d = "
-                f"{state.distance:.6g} m after {rejected} rejections")
+        v = self.variable
+        head = (f"step size collapsed to {h:.3g} {v.unit} (< min_step {self.min_step:.3g} {v.unit}) at "
+                f"{v.at(state.distance)} after {rejected} rejections")
         if cause == "cap":
-            rate = "" if peak is None else (f" (peak wear rate {peak:.3g} m/m: h <= max_depth_per_step / "
-                                            f"peak = {self.cap / peak:.3g} m)")
+            rate = "" if peak is None else (f" (peak wear rate {peak:.3g} m/{v.per}: h <= max_depth_per_step / "
+                                            f"peak = {self.cap / peak:.3g} {v.unit})")
             return (f"{head}; the binding limit is max_depth_per_step = {self.cap:.3g} m{rate}, not the error "
                     "tolerance: raise integrator.max_depth_per_step or lower integrator.min_step, or check the "
                     "wear-speed operator for a spike of the wear rate (a contact jump of the worn profile)")
@@ -473,7 +526,7 @@ def integrate(F, w0, distance, method="rk23", *, callback=None, max_steps=None, 
     w0 : array_like, shape (n,)
         Initial wear depth [m] (finite).
     distance : float
-        Distance [m] to run (positive, finite).
+        Distance [m] to run (positive, finite; in the unit of ``variable``).
     method : str or Integrator subclass
         A key of :data:`METHODS` or an :class:`Integrator` subclass.
     callback : callable, optional
@@ -488,7 +541,9 @@ def integrate(F, w0, distance, method="rk23", *, callback=None, max_steps=None, 
         Integrator options (:class:`Integrator`): ``step``, ``rtol``,
         ``atol``, ``first_step``, ``max_step``, ``min_step``,
         ``max_depth_per_step``, ``s``, ``smoothing_length``,
-        ``total_distance`` (default ``distance``), ``controller``.
+        ``total_distance`` (default ``distance``), ``controller``,
+        ``variable`` (the independent variable, default :data:`DISTANCE`: its
+        unit is that of ``distance`` and of the steps, and the messages say it).
 
     Returns
     -------
@@ -500,12 +555,13 @@ def integrate(F, w0, distance, method="rk23", *, callback=None, max_steps=None, 
     :func:`railwear.study.run_study`.
     """
     op = as_operator(F)
+    var = _variable(options.get("variable"))
     try:
         distance = float(distance)
     except (TypeError, ValueError):
-        raise ParameterError(f"distance must be a number of metres, got {distance!r}") from None
+        raise ParameterError(f"distance (the {var.name}) must be a number of {var.unit}, got {distance!r}") from None
     if not (distance > 0 and math.isfinite(distance)):
-        raise ParameterError(f"distance must be positive and finite, got {distance}")
+        raise ParameterError(f"distance (the {var.name}) must be positive and finite, got {distance} {var.unit}")
     if max_steps is not None and not (isinstance(max_steps, (int, np.integer)) and max_steps >= 1):
         raise ParameterError(f"max_steps must be a positive integer, got {max_steps!r}")
     options.setdefault("total_distance", distance)
@@ -517,8 +573,8 @@ def integrate(F, w0, distance, method="rk23", *, callback=None, max_steps=None, 
     while state.distance < distance:
         if max_steps is not None and len(steps) >= max_steps:
             status = "max_steps"
-            message = (f"stopped after max_steps = {max_steps} accepted steps at d = {state.distance:.6g} m of "
-                       f"{distance:.6g} m")
+            message = (f"stopped after max_steps = {max_steps} accepted steps at {var.at(state.distance)} of "
+                       f"{distance:.6g} {var.unit}")
             if throw:
                 raise ConvergenceError(f"{message}; raise max_steps or the step size")
             break

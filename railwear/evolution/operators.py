@@ -30,6 +30,7 @@ from ..geometry import WheelRailGeometry, equivalent_conicity
 from ..profiles import WheelMeasures, wheel_measures
 from ..wear import Averaging, mean_wear_power
 from ..wheelset import BogieModel, BogieParams, WheelsetModel
+from .sides import check_wheels, mean_sides, side_measures, side_power, split_sides, worn_sides
 
 __all__ = ["Evaluation", "PowerOperator", "SyntheticOperator", "WearOperator", "as_operator",
            "GEOMETRY_OPTIONS", "MODEL_OPTIONS", "POWER_OPTIONS", "UNIQUENESS_STATES", "UNIQUENESS_TOL",
@@ -199,11 +200,12 @@ class PowerOperator:
         P, info = self.power(d, w)
         self.n_evals += 1
         P = np.asarray(P, dtype=np.float64)
-        if P.shape != self.s.shape or not np.all(np.isfinite(P)):
+        n_state = getattr(self, "n_state", self.s.size)   # 2 n: both wheels (wheels="each")
+        if P.shape != (n_state,) or not np.all(np.isfinite(P)):
             raise ConvergenceError(f"mean power on the worn profile at d = {d:.6g} m is not finite or has "
                                    f"the wrong shape {P.shape}")
         cell = info.pop("wear_depth_rate", None)   # the law applied cell by cell (WearOperator cellwise)
-        if cell is not None and (np.shape(cell) != self.s.shape or not np.all(np.isfinite(cell))):
+        if cell is not None and (np.shape(cell) != (n_state,) or not np.all(np.isfinite(cell))):
             raise ConvergenceError(f"cell-wise wear rate on the worn profile at d = {d:.6g} m is not finite or "
                                    f"has the wrong shape {np.shape(cell)}")
         rate = (self.law.depth_rate(P, self.V, self.circumference) if cell is None
@@ -240,9 +242,13 @@ class WearOperator(PowerOperator):
 
     Parameters
     ----------
-    wheel, rail : Profile
+    wheel, rail : Profile or (Profile, Profile)
         The new (reference) wheel profile, whose arc-length grid carries the
-        state ``w``, and the rail profile (never worn).
+        state ``w``, and the rail profile (never worn); either may be a (left,
+        right) pair, each given in the right-hand frame
+        (:class:`railwear.geometry.WheelRailGeometry`): new wheels of their own
+        need ``wheels="each"`` and the same number of grid points (the right
+        one is the reference, ``wheel``).
     setup : TrackSetup
         Track set-up; its ``r0`` [m] gives the rolling circumference.
     params : WheelsetParams
@@ -295,6 +301,13 @@ class WearOperator(PowerOperator):
         bogie's three bodies.
     bogie_params : BogieParams, optional
         The bogie's frame and suspension (default ``BogieParams()``); only with ``vehicle="bogie"``.
+    wheels : {"mean", "each"}
+        How the wheelset's wheels wear (:mod:`railwear.evolution.sides`): "mean" (the default)
+        one profile, the mean of the two wheels' power (traffic in both directions); "each"
+        every wheel on its own grid: the state, power and rate are (2 n,), the left wheel's
+        then the right one's (``n_state``), the geometry takes the pair of worn profiles,
+        ``info`` holds the wheel measures of each (``<name>_left``, ``<name>_right``; the
+        plain names measure the mean wheel). Only with ``vehicle="wheelset"``.
 
     Raises
     ------
@@ -316,7 +329,7 @@ class WearOperator(PowerOperator):
     def __init__(self, wheel, rail, setup, params, V, law, *, contact_law="she", geometry_kw=None,
                  model_kw=None, power_kw=None, conicity_amplitude=0.003, contact_y=None, device=None,
                  uniqueness_at=None, uniqueness_states=UNIQUENESS_STATES, uniqueness_tol=UNIQUENESS_TOL,
-                 uniqueness_kw=None, cellwise=False, vehicle="wheelset", bogie_params=None):
+                 uniqueness_kw=None, cellwise=False, vehicle="wheelset", bogie_params=None, wheels="mean"):
         super().__init__()
         if vehicle not in VEHICLES:
             raise ParameterError(f"WearOperator: vehicle must be one of {list(VEHICLES)}, got {vehicle!r}")
@@ -327,6 +340,8 @@ class WearOperator(PowerOperator):
                                  f"{type(bogie_params).__name__}")
         self.vehicle = vehicle
         self.bogie_params = (bogie_params or BogieParams()) if vehicle == "bogie" else None
+        self.new_wheels = tuple(wheel) if isinstance(wheel, (tuple, list)) else (wheel, wheel)
+        wheel = self.new_wheels[1]
         self.wheel = wheel
         self.rail = rail
         self.setup = setup
@@ -343,6 +358,11 @@ class WearOperator(PowerOperator):
                                     dtype=np.float64)
         self.device = device
         self.s = np.asarray(wheel.s, dtype=np.float64)
+        self.wheels = check_wheels(wheels, vehicle)
+        if self.new_wheels[0] is not wheel and (self.wheels != "each" or self.new_wheels[0].n != wheel.n):
+            raise ParameterError("WearOperator: a (left, right) pair of new wheels needs wheels='each' and the same "
+                                 f"number of grid points on both (got {self.new_wheels[0].n} and {wheel.n})")
+        self.n_state = self.s.size * (2 if self.wheels == "each" else 1)
         self.circumference = 2.0 * math.pi * float(setup.r0)
         self.timings = {"profile": 0.0, "geometry": 0.0, "model": 0.0, "power": 0.0, "diagnostics": 0.0,
                         "uniqueness": 0.0}
@@ -368,8 +388,23 @@ class WearOperator(PowerOperator):
         return BogieModel(ws, self.bogie_params) if self.vehicle == "bogie" else ws
 
     def worn_profile(self, w):
-        """The worn wheel profile: each reference point moved by ``w`` [m] along its normal."""
-        return self.wheel.offset(np.asarray(w, dtype=np.float64))
+        """The worn wheel profile: each reference point moved by ``w`` [m] along its normal (with
+        ``wheels="each"``, by the mean of the two wheels' depths: the mean wheel)."""
+        return self.wheel.offset(mean_sides(w, self.s.size))
+
+    def worn_profiles(self, w):
+        """The worn profile the geometry takes: :meth:`worn_profile`, or with ``wheels="each"`` the
+        (left, right) pair."""
+        if self.wheels == "each":
+            return worn_sides(self.new_wheels, split_sides(w, self.s.size))
+        return self.worn_profile(w)
+
+    def _side_field(self, wp, name, field):
+        """``wp``'s ``field`` (the mean power, the cell-wise rate) on the reference grid: of each wheel
+        with ``wheels="each"`` (``info[name]``), else of the mean wheel."""
+        if self.wheels == "each":
+            return side_power(wp, self._to_reference, name)
+        return self._to_reference(field, np.asarray(wp.s))
 
     def _to_reference(self, P_worn, s_worn):
         """A field on the worn profile's grid mapped to the reference grid (point i <-> point i)."""
@@ -409,15 +444,16 @@ class WearOperator(PowerOperator):
         ``uniqueness_at``, the entries of :meth:`uniqueness_check`.
         """
         t0 = time.perf_counter()
-        worn = self.worn_profile(w)
+        worn = self.worn_profiles(w)
         t1 = time.perf_counter()
         geo = WheelRailGeometry(worn, self.rail, self.setup, device=self.device, **self.geometry_kw)
         t2 = time.perf_counter()
         model = self.vehicle_model(geo)
         t3 = time.perf_counter()
-        wp = mean_wear_power(model, self.V, wear_law=self.law if self.cellwise else None, **self.power_kw)
+        wp = mean_wear_power(model, self.V, wear_law=self.law if self.cellwise else None, wheels=self.wheels,
+                             **self.power_kw)
         t4 = time.perf_counter()
-        P = self._to_reference(wp.power, np.asarray(wp.s))
+        P = self._side_field(wp, "wheel_power", wp.power)
         info = {"t_total": float(wp.t_total), "converged": float(bool(wp.converged)),
                 **{k: float(wp.info[k]) for k in MEAN_INFO + ENSEMBLE_INFO}}
         self.evaluation_log.append({"distance": float(d), **info})
@@ -426,13 +462,13 @@ class WearOperator(PowerOperator):
         if self.vehicle == "bogie":   # each wheelset's mean power, the leading one first
             info["wheelset_power"] = self._wheelset_power(wp)
         if self.cellwise:        # the wear rate of the law cell by cell (PowerOperator.evaluate takes it)
-            info["wear_depth_rate"] = self._to_reference(wp.rate, np.asarray(wp.s))
+            info["wear_depth_rate"] = self._side_field(wp, "wheel_rate", wp.rate)
         t_check = 0.0
         if any(abs(float(d) - x) <= 1e-9 * max(1.0, abs(x)) for x in self.uniqueness_at):
             info.update(self.uniqueness_check(model, wp, where=f"d = {float(d) / 1e3:.6g} km"))
             t_check = time.perf_counter() - t4
             self.timings["uniqueness"] += t_check
-        self._diagnostics(geo, worn, info)
+        self._diagnostics(geo, worn, info, w)
         t5 = time.perf_counter()
         for k, dt in zip(self.timings, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4 - t_check)):
             self.timings[k] += dt
@@ -442,9 +478,13 @@ class WearOperator(PowerOperator):
         """(n_ws, n) each wheelset's mean power [W/m^2] of ``wp`` on the reference grid."""
         return np.array([self._to_reference(P, np.asarray(wp.s)) for P in np.asarray(wp.info["wheelset_power"])])
 
-    def _diagnostics(self, geo, worn, info) -> None:
+    def _diagnostics(self, geo, worn, info, w=None) -> None:
         """The profile's diagnostics into ``info``: ``contact_s``, ``rolling_radius_difference``,
-        ``conicity`` and the wheel measures (:meth:`power`); a failure is recorded, never raised."""
+        ``conicity`` and the wheel measures (:meth:`power`; of the two worn wheels ``worn`` and the
+        mean wheel of the state ``w`` with ``wheels="each"``); a failure is recorded, never raised."""
+        if isinstance(worn, tuple):
+            side_measures(worn, self.new_wheels, info)
+            worn = self.worn_profile(w)
         try:
             cg = geo.solve(self.contact_y, 0.0)
             sw = np.where(cg.valid[:, :, 0], cg.s_wheel[:, :, 0], np.nan)

@@ -36,11 +36,11 @@ from ..errors import ParameterError, ProfileError
 from ..geometry import WheelRailGeometry
 from ..wear import EnergyLaw, WearLaw, rail_wear_per_passage
 from ..wheelset import GRAVITY, WheelsetModel
-from .integrators import integrate
+from .integrators import PASSAGES, integrate
 from .operators import GEOMETRY_OPTIONS, MODEL_OPTIONS, POWER_OPTIONS, Evaluation, _options
 
 __all__ = ["RailMeasures", "rail_measures", "RailWearOperator", "RailStudyResult", "run_rail_study",
-           "mgt_per_passage", "GAUGE_FACE_DEPTH"]
+           "rail_study_result", "mgt_per_passage", "GAUGE_FACE_DEPTH"]
 
 #: Depth [m] below the new rail's top at which the gauge-face wear is measured: the gauge
 #: point of EN 13848-1 (track gauge measured 14 mm below the running surface).
@@ -336,7 +336,8 @@ class RailStudyResult:
     w : (n_rec, n) rail wear depth [m]
     head_loss, gauge_face_wear : (n_rec,) :func:`rail_measures` of each state [m]
     energy : (n,) frictional energy per unit rail area over the whole traffic [J/m^2]
-    evolution : the integrator's :class:`~railwear.evolution.EvolutionResult`
+    evolution : the integrator's :class:`~railwear.evolution.EvolutionResult` (None for a
+        checkpointed study's, :func:`railwear.study.run_study`)
     """
 
     passages: np.ndarray
@@ -346,7 +347,33 @@ class RailStudyResult:
     head_loss: np.ndarray
     gauge_face_wear: np.ndarray
     energy: np.ndarray | None
-    evolution: object
+    evolution: object = None
+
+
+def rail_study_result(op, passages, w, energy=None, evolution=None) -> RailStudyResult:
+    """The :class:`RailStudyResult` of the recorded states of a rail wear evolution.
+
+    Parameters
+    ----------
+    op : RailWearOperator
+        The operator that ran it (its new rail and traffic per passage).
+    passages : (n_rec,) array_like
+        Axle passages of the recorded states.
+    w : (n_rec, n) array_like
+        Rail wear depth [m] of the recorded states on ``op.s``.
+    energy : (n,) array_like, optional
+        Frictional energy per unit rail area over the traffic [J/m^2].
+    evolution : optional
+        The integrator's :class:`~railwear.evolution.EvolutionResult`.
+    """
+    passages = np.asarray(passages, dtype=np.float64)
+    w = np.asarray(w, dtype=np.float64).reshape(passages.size, op.s.size)
+    ms = [vars(rail_measures(op.worn_profile(wi), op.rail)) for wi in w]
+    ms = np.array([(m["head_loss"], m["gauge_face_wear"]) for m in ms], dtype=np.float64).reshape(-1, 2)
+    return RailStudyResult(passages=passages, mgt=passages * op.mgt_per_passage, s=op.s, w=w,
+                           head_loss=ms[:, 0], gauge_face_wear=ms[:, 1],
+                           energy=None if energy is None else np.asarray(energy, dtype=np.float64),
+                           evolution=evolution)
 
 
 def run_rail_study(rail, wheels, setup, params, V, *, passages=None, mgt=None, law=None, weights=None,
@@ -362,7 +389,8 @@ def run_rail_study(rail, wheels, setup, params, V, *, passages=None, mgt=None, l
     method : str
         Integrator (:data:`railwear.evolution.METHODS`); ``**options`` its options
         (``step``, ``rtol``, ``atol`` [m], ``max_depth_per_step`` [m], ``first_step``,
-        ``max_step``, ``min_step`` in passages, ...).
+        ``max_step``, ``min_step`` in passages, ...; the integrator's ``variable`` is
+        :data:`railwear.evolution.PASSAGES`, so its messages count passages).
     operator_kw : dict, optional
         More keywords of :class:`RailWearOperator` (``contact_law``, ``geometry_kw``,
         ``model_kw``, ``power_kw``, ``device``).
@@ -383,11 +411,6 @@ def run_rail_study(rail, wheels, setup, params, V, *, passages=None, mgt=None, l
             raise ParameterError(f"run_rail_study: mgt must be a number of million gross tonnes, got {mgt!r}") from None
     if method == "smoothed":
         options.setdefault("s", op.s)
+    options.setdefault("variable", PASSAGES)  # steps, bounds and messages in axle passages
     res = integrate(op, np.zeros_like(op.s), passages, method, callback=callback, throw=throw, **options)
-    ms = []
-    for w in res.w:
-        m = rail_measures(op.worn_profile(w), rail)
-        ms.append((m.head_loss, m.gauge_face_wear))
-    ms = np.array(ms, dtype=np.float64).reshape(-1, 2)
-    return RailStudyResult(passages=res.distance, mgt=res.distance * op.mgt_per_passage, s=op.s, w=res.w,
-                           head_loss=ms[:, 0], gauge_face_wear=ms[:, 1], energy=res.energy, evolution=res)
+    return rail_study_result(op, res.distance, res.w, res.energy, res)

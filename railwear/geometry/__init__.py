@@ -9,8 +9,9 @@ for batches of lateral shifts and yaw angles, on a Warp device (kernels in
 :func:`equivalent_conicity` give the rolling radius difference and the
 equivalent conicity (EN 15302).
 
-Modules: ``types`` (set-up, results, the prepared profile tables), ``engine``
-(:class:`WheelRailGeometry`), ``reference`` (the numpy mirror of the kernels),
+Modules: ``types`` (set-up, results, the prepared profile tables), ``prepare``
+(one side's tables from its profiles), ``engine`` (:class:`WheelRailGeometry`:
+one profile or a (left, right) pair per body), ``reference`` (the numpy mirror of the kernels),
 ``conicity``. The method: ``docs/theory/geometry.md``; frames, signs and
 units: ``docs/design.md``.
 """

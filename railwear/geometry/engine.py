@@ -11,8 +11,11 @@ that the engine prepares once from the profiles. The method in full:
 
 Frames and set-up
 -----------------
-Track frame: x forward, y to the right, z down. Wheel 0 = left, 1 = right;
-the left wheel/rail pair is the mirror image (y -> -y) of the right one. The
+Track frame: x forward, y to the right, z down. Wheel 0 = left, 1 = right.
+Each side has its own wheel and rail profile (one profile for both sides, or a
+(left, right) pair that may differ, e.g. worn differently in curves); every
+profile is given in the usual right-hand frame (flange and gauge side toward
+y < 0) and the left wheel/rail pair is mirrored into place (y -> -y). The
 right rail is the rail profile (uninclined head, origin at its top, z up,
 y < 0 on the gauge side) turned about its top point by the inclination
 ``atan(TrackSetup.rail_inclination)`` toward the track centre and shifted
@@ -23,6 +26,9 @@ toward the flange, z = increase of radius) with its flange back (the
 profile's smallest y, e.g. -70 mm for S1002) at y = flange_back_spacing/2
 from the wheelset centre, i.e. the tape circle at body lateral coordinate
 ``e_tape = flange_back_spacing/2 - y_flange_back`` (0.750 m for S1002).
+The left wheel and rail are their own profiles placed in the same way and
+mirrored; a mirrored position (y, yaw, roll -> -y, -yaw, -roll) with the two
+sides' profiles swapped gives the mirrored result bit for bit.
 
 Wheelset position
 -----------------
@@ -79,21 +85,18 @@ radius is taken at its own closest point.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 
 from .._warp import get_device, warp
 from ..errors import ConvergenceError, GeometryError, NoContactError, ParameterError
 from . import reference as ref
+from .prepare import _prepare_rail, _prepare_wheel
 from .types import (
     _BIG,
     _CAND,
     _CHUNK,
     _MAX_IT,
     _PHI_MAX,
-    _RAIL_SLOPE_MAX,
     _SLOT_FIELDS,
     _TOL_GRID,
     _Y_MAX,
@@ -111,108 +114,6 @@ _BACKENDS = ("warp", "numpy")
 
 
 # ---------------------------------------------------------------------------
-# profile preparation
-# ---------------------------------------------------------------------------
-
-
-def _surface(profile, s):
-    """(y, z, ty, tz, curvature) of ``profile`` at arc lengths ``s`` [m] (exact where the profile is)."""
-    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, profile.length)
-    if hasattr(profile, "surface_at"):
-        y, z, nrm, k = profile.surface_at(s)
-        return y, z, nrm[..., 1], -nrm[..., 0], k
-    # fallback: cubic Hermite of the points and their unit tangents
-    ty, tz = profile.normal[:, 1], -profile.normal[:, 0]
-    sy = CubicHermiteSpline(profile.s, profile.y, ty)
-    sz = CubicHermiteSpline(profile.s, profile.z, tz)
-    dy, dz = sy(s, 1), sz(s, 1)
-    nn = np.hypot(dy, dz)
-    return sy(s), sz(s), dy / nn, dz / nn, np.interp(s, profile.s, profile.curvature)
-
-
-def _prepare_wheel(wheel, setup: TrackSetup, grid: float) -> dict:
-    """The wheel grid: stations every ~``grid`` [m] of arc length and the tape-circle position."""
-    L = float(wheel.length)
-    n = int(math.ceil(L / grid - 1e-9))
-    s = np.linspace(0.0, L, n + 1)
-    y, z, ty, tz, k = _surface(wheel, s)
-    y_back = float(wheel.meta.get("flange_back_y", np.min(wheel.y)))
-    e_tape = 0.5 * setup.flange_back_spacing - y_back
-    return dict(h=float(s[1] - s[0]), e_tape=e_tape, w_s=s, w_y=y, w_z=z, w_ty=ty, w_tz=tz, w_curv=k,
-                w_eta=e_tape + y)
-
-
-def _prepare_rail(rail, setup: TrackSetup, grid: float) -> dict:
-    """The inclined right rail in the track frame, tabulated on a uniform lateral grid of grid/2 [m]."""
-    ca, sa = math.cos(setup.rail_inclination_angle), math.sin(setup.rail_inclination_angle)
-    L = float(rail.length)
-    nf = int(math.ceil(L / (grid / 4.0))) + 1
-    s = np.linspace(0.0, L, nf)
-    y, z, ty, tz, _ = _surface(rail, s)
-    yc = y * ca - z * sa
-    zc = y * sa + z * ca
-    tyc = ty * ca - tz * sa
-    # the part around the highest point that is a graph over y with a
-    # slope below _RAIL_SLOPE_MAX (steeper flanks can never carry contact)
-    top = int(np.argmax(zc))
-    tzc = ty * sa + tz * ca
-    steep = np.abs(tzc) > _RAIL_SLOPE_MAX * np.maximum(tyc, 0.0)
-    inc = (np.diff(yc) > 0) & ~steep[1:] & ~steep[:-1]
-    i0 = top
-    while i0 > 0 and inc[i0 - 1]:
-        i0 -= 1
-    i1 = top
-    while i1 < nf - 1 and inc[i1]:
-        i1 += 1
-    if i1 - i0 < 8:
-        raise GeometryError("the inclined rail profile is not a graph over its lateral coordinate near its top")
-    s_lo, s_hi = s[i0], s[i1]
-    z_top = zc[top]
-    # gauge point
-    if setup.rail_gauge_point is None:
-        zg = z_top - setup.gauge_depth
-        seg = slice(i0, top + 1)
-        zs, ss = zc[seg], s[seg]
-        if zs[0] > zg:
-            raise GeometryError(
-                f"the rail profile ends less than gauge_depth = {setup.gauge_depth * 1e3:.3g} mm below its top on "
-                "the gauge side; give TrackSetup.rail_gauge_point or a longer rail profile")
-        sg = float(np.interp(zg, zs, ss))
-        for _ in range(4):
-            yg_, zg_, tyg, tzg, _ = _surface(rail, np.array([sg]))
-            dzc = tyg * sa + tzg * ca
-            sg = float(sg - ((yg_ * sa + zg_ * ca) - zg)[0] / dzc[0])
-        yq, zq, *_ = _surface(rail, np.array([sg]))
-        y_gp = float((yq * ca - zq * sa)[0])
-    else:
-        yq = float(setup.rail_gauge_point)
-        if hasattr(rail, "z_at"):
-            zq = float(np.asarray(rail.z_at(np.array([yq])))[0])
-        else:
-            zq = float(np.interp(yq, rail.y, rail.z))
-        y_gp = yq * ca - zq * sa
-    y_rail_offset = 0.5 * setup.gauge - y_gp
-    # uniform lateral table of the inclined rail (track frame, z down)
-    Yk = y_rail_offset + yc[i0:i1 + 1]
-    sk = s[i0:i1 + 1]
-    hr = grid / 2.0
-    nr = int(math.floor((Yk[-1] - Yk[0]) / hr)) + 1
-    Yg = Yk[0] + hr * np.arange(nr)
-    sg = np.interp(Yg, Yk, sk)
-    for _ in range(3):  # Newton on Y(s) = Yg with the exact curve
-        yy, zz, tty, ttz, _ = _surface(rail, sg)
-        Ys = y_rail_offset + yy * ca - zz * sa
-        sg = np.clip(sg - (Ys - Yg) / np.maximum(tty * ca - ttz * sa, 1e-6), s_lo, s_hi)
-    yy, zz, tty, ttz, kk = _surface(rail, sg)
-    Zg = -(yy * sa + zz * ca)
-    tyc_g = np.maximum(tty * ca - ttz * sa, 1e-9)
-    slope = -(tty * sa + ttz * ca) / tyc_g
-    # rail profile coordinates on the table (cubic Hermite in Y for the outputs)
-    return dict(r_y0=float(Yg[0]), r_hr=float(hr), r_Y=Yg, r_z=Zg, r_m=slope, r_s=sg, r_dsdY=1.0 / tyc_g,
-                r_yprof=yy, r_dydY=tty / tyc_g, r_curv=kk, y_rail_offset=y_rail_offset)
-
-
-# ---------------------------------------------------------------------------
 # the geometry engine
 # ---------------------------------------------------------------------------
 
@@ -222,9 +123,12 @@ class WheelRailGeometry:
 
     Parameters
     ----------
-    wheel, rail : railwear.profiles.Profile
+    wheel, rail : railwear.profiles.Profile or (Profile, Profile)
         Wheel (kind "wheel") and rail (kind "rail") profiles in their own
-        frames (railwear.profiles); the left side is the mirror image.
+        frames (railwear.profiles): one profile for both sides, or a pair
+        ``(left, right)`` when the sides differ. Every profile is given in the
+        right-hand frame (flange and gauge side toward y < 0); the left one is
+        mirrored into place.
     setup : TrackSetup, optional
         Track set-up (default ``TrackSetup()``).
     grid : float
@@ -247,8 +151,17 @@ class WheelRailGeometry:
     ----------
     device : str
         Name of the Warp device the ``"warp"`` backend runs on.
+    wheel, rail : Profile
+        The right side's profiles (the one profile when both sides share it).
+    wheels, rails : (Profile, Profile)
+        The (left, right) profiles.
     tables : ProfileTables
-        The prepared wheel grid and rail table (frozen), read by both backends.
+        The prepared wheel grid and rail table of the right side (frozen).
+    side_tables : (ProfileTables, ProfileTables)
+        The (left, right) tables read by both backends (one object twice when
+        the sides share their profiles).
+    symmetric : bool
+        True when both sides have the same wheel and the same rail profile.
 
     The module docstring states the frames, the yaw method and the roll
     constraint.
@@ -259,10 +172,8 @@ class WheelRailGeometry:
         setup = TrackSetup() if setup is None else setup
         if not isinstance(setup, TrackSetup):
             raise ParameterError(f"setup must be a TrackSetup, got {type(setup).__name__}")
-        if getattr(wheel, "kind", None) != "wheel":
-            raise GeometryError(f"wheel must be a Profile of kind 'wheel', got {getattr(wheel, 'kind', wheel)!r}")
-        if getattr(rail, "kind", None) != "rail":
-            raise GeometryError(f"rail must be a Profile of kind 'rail', got {getattr(rail, 'kind', rail)!r}")
+        wheels = _side_pair(wheel, "wheel")
+        rails = _side_pair(rail, "rail")
         grid = float(grid)
         if not (np.isfinite(grid) and 1e-6 <= grid <= 2e-3):
             raise ParameterError(f"grid = {grid} m must lie in [1e-6, 2e-3] m (e.g. 1e-4)")
@@ -272,17 +183,24 @@ class WheelRailGeometry:
             raise ParameterError(f"max_contacts must be an integer in [1, {_CAND}], got {max_contacts!r}")
         if not (np.isfinite(prominence) and prominence >= 0.0):
             raise ParameterError(f"prominence = {prominence} m must be >= 0")
-        self.wheel = wheel
-        self.rail = rail
+        self.wheels, self.rails = wheels, rails
+        self.wheel, self.rail = wheels[1], rails[1]
+        self.symmetric = wheels[0] is wheels[1] and rails[0] is rails[1]
         self.setup = setup
         self.grid = grid
         self.separation = float(separation)
         self.max_contacts = int(max_contacts)
         self.prominence = float(prominence)
         self.device = str(get_device(device))
-        self.tables = ProfileTables(r0=float(setup.r0), **_prepare_wheel(wheel, setup, grid),
-                                    **_prepare_rail(rail, setup, grid), separation=self.separation,
-                                    prominence=self.prominence, max_contacts=self.max_contacts)
+        made = {}
+        for w in (0, 1):
+            key = (id(wheels[w]), id(rails[w]))
+            if key not in made:
+                made[key] = ProfileTables(r0=float(setup.r0), **_prepare_wheel(wheels[w], setup, grid),
+                                          **_prepare_rail(rails[w], setup, grid), separation=self.separation,
+                                          prominence=self.prominence, max_contacts=self.max_contacts)
+        self.side_tables = tuple(made[(id(wheels[w]), id(rails[w]))] for w in (0, 1))
+        self.tables = self.side_tables[1]
         self._dev = {}
         self._dz_ref = {}
         # the profiles must meet in the centred position
@@ -295,13 +213,18 @@ class WheelRailGeometry:
 
     @property
     def n_stations(self) -> int:
-        """Number of wheel grid stations."""
-        return self.tables.n_stations
+        """Number of wheel grid stations (the larger of the two sides')."""
+        return max(t.n_stations for t in self.side_tables)
 
     @property
     def e_tape(self) -> float:
-        """Body lateral coordinate [m] of the wheel profile's origin (tape circle)."""
+        """Body lateral coordinate [m] of the right wheel profile's origin (tape circle)."""
         return self.tables.e_tape
+
+    @property
+    def e_tapes(self) -> tuple:
+        """(left, right) body lateral coordinates [m] of the wheel profiles' origins (mirrored frame)."""
+        return tuple(t.e_tape for t in self.side_tables)
 
     @property
     def y_rail_offset(self) -> float:
@@ -316,22 +239,42 @@ class WheelRailGeometry:
     # -- raw engine -----------------------------------------------------------
 
     def _device_data(self, dev):
+        """The two sides' tables stacked in one ``Sides`` struct on device ``dev`` (cached)."""
         key = str(dev)
         if key not in self._dev:
             wp = warp()
-            t = self.tables
-            f = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float64), dtype=wp.float64, device=dev)  # noqa: E731
-            self._dev[key] = dict(eta=f(t.w_eta), dr=f(t.w_z), wy=f(t.w_y), wz=f(t.w_z),
-                                  wty=f(t.w_ty), wtz=f(t.w_tz), rz=f(t.r_z), rm=f(t.r_m),
-                                  w_curv=f(t.w_curv), r_s=f(t.r_s), r_dsdY=f(t.r_dsdY),
-                                  r_yp=f(t.r_yprof), r_dydY=f(t.r_dydY), r_curv=f(t.r_curv))
+            from ..kernels import geometry as K
+
+            tl, tr = self.side_tables
+            ns = max(tl.n_stations, tr.n_stations)
+            nr = max(tl.r_z.size, tr.r_z.size)
+
+            def f(name, n):  # (2, n), each side padded with its last entry
+                a = [np.pad(np.asarray(getattr(t, name), np.float64), (0, n - getattr(t, name).size), mode="edge")
+                     for t in (tl, tr)]
+                return wp.array(np.ascontiguousarray(np.stack(a)), dtype=wp.float64, device=dev)
+
+            S = K.Sides()
+            S.w_n = wp.array(np.array([tl.n_stations, tr.n_stations], np.int32), dtype=int, device=dev)
+            S.w_h = wp.array(np.array([tl.h, tr.h]), dtype=wp.float64, device=dev)
+            S.w_e = wp.array(np.array([tl.e_tape, tr.e_tape]), dtype=wp.float64, device=dev)
+            for attr, name in (("eta", "w_eta"), ("wy", "w_y"), ("wz", "w_z"), ("wty", "w_ty"), ("wtz", "w_tz"),
+                               ("w_curv", "w_curv")):
+                setattr(S, attr, f(name, ns))
+            S.r_n = wp.array(np.array([tl.r_z.size, tr.r_z.size], np.int32), dtype=int, device=dev)
+            S.r_y0 = wp.array(np.array([tl.r_y0, tr.r_y0]), dtype=wp.float64, device=dev)
+            S.hr = float(tr.r_hr)
+            for attr, name in (("rz", "r_z"), ("rm", "r_m"), ("r_s", "r_s"), ("r_dsdY", "r_dsdY"),
+                               ("r_yp", "r_yprof"), ("r_dydY", "r_dydY"), ("r_curv", "r_curv")):
+                setattr(S, attr, f(name, nr))
+            self._dev[key] = dict(S=S, ns=ns)
         return self._dev[key]
 
     def _raw(self, ty, psi, roll, backend, device):
         if backend == "warp":
             return self._raw_warp(ty, psi, roll, device)
         if backend == "numpy":
-            return ref.solve_raw(self.tables, ty, psi, roll)
+            return ref.solve_raw(self.side_tables, ty, psi, roll)
         raise ParameterError(f"backend must be 'warp' or 'numpy', got {backend!r}")
 
     def _raw_warp(self, ty, psi, roll, device):
@@ -340,13 +283,13 @@ class WheelRailGeometry:
 
         dev = get_device(device)
         d = self._device_data(dev)
+        S = d["S"]
         t = self.tables
         n = ty.size
         ncw = 2 * n
-        ns = t.n_stations
+        ns = d["ns"]
         nch = (ns + _CHUNK - 1) // _CHUNK
         r0 = float(t.r0)
-        y0, hr = t.r_y0, t.r_hr
         f64 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float64), dtype=wp.float64, device=dev)  # noqa: E731
         ty_d, psi_d = f64(ty), f64(psi)
         phi_d = wp.zeros(n, dtype=wp.float64, device=dev)
@@ -359,42 +302,39 @@ class WheelRailGeometry:
         amin = wp.zeros((n, 2), dtype=wp.int32, device=dev)
         fres = wp.zeros(n, dtype=wp.float64, device=dev)
         n_open = wp.zeros(1, dtype=wp.int32, device=dev)
-        rail = [y0, hr, d["rz"], d["rm"]]
         for _ in range(_MAX_IT):
             n_open.zero_()
             wp.launch(K.chunk_min, dim=(ncw, nch), device=dev,
-                      inputs=[ty_d, psi_d, phi_d, d["eta"], d["dr"], r0, *rail, _CHUNK, pmin, parg])
+                      inputs=[ty_d, psi_d, phi_d, S, r0, _CHUNK, pmin, parg])
             wp.launch(K.roll_update, dim=n, device=dev,
-                      inputs=[ty_d, psi_d, d["eta"], d["dr"], r0, *rail, pmin, parg, int(roll), _TOL_GRID,
+                      inputs=[ty_d, psi_d, S, r0, pmin, parg, int(roll), _TOL_GRID,
                               phi_d, lo_d, hi_d, done_d, gmin, amin, fres, n_open])
             if not roll or int(n_open.numpy()[0]) == 0:
                 break
         else:
             raise ConvergenceError(f"roll iteration did not converge in {_MAX_IT} steps")
-        wheel = [t.h, t.e_tape, r0, d["wy"], d["wz"], d["wty"], d["wtz"], *rail]
         if roll:
             out1 = wp.zeros((ncw, 1, 9), dtype=wp.float64, device=dev)
             idx1 = amin.reshape((ncw, 1))
             for _ in range(3):
-                wp.launch(K.refine, dim=(ncw, 1), device=dev, inputs=[ty_d, psi_d, phi_d, idx1, *wheel, out1])
+                wp.launch(K.refine, dim=(ncw, 1), device=dev, inputs=[ty_d, psi_d, phi_d, idx1, S, r0, out1])
                 wp.launch(K.roll_correct, dim=n, device=dev, inputs=[out1, phi_d])
         gap = wp.empty((ns, ncw), dtype=wp.float64, device=dev)
         dummy = wp.empty((1, 1), dtype=wp.float64, device=dev)
         wp.launch(K.gap_grid, dim=(ns, ncw), device=dev,
-                  inputs=[ty_d, psi_d, phi_d, d["eta"], d["dr"], r0, *rail, 0, gap, dummy, dummy])
+                  inputs=[ty_d, psi_d, phi_d, S, r0, 0, gap, dummy, dummy])
         cand = wp.empty((ncw, _CAND), dtype=wp.int32, device=dev)
         wp.launch(K.find_minima, dim=ncw, device=dev,
-                  inputs=[gap, t.cand_threshold, t.prominence, cand])
+                  inputs=[gap, S.w_n, t.cand_threshold, t.prominence, cand])
         out = wp.zeros((ncw, _CAND, 9), dtype=wp.float64, device=dev)
-        wp.launch(K.refine, dim=(ncw, _CAND), device=dev, inputs=[ty_d, psi_d, phi_d, cand, *wheel, out])
+        wp.launch(K.refine, dim=(ncw, _CAND), device=dev, inputs=[ty_d, psi_d, phi_d, cand, S, r0, out])
         nf = len(_SLOT_FIELDS)
         nk = t.max_contacts
         res = wp.empty((nf, ncw, nk), dtype=wp.float64, device=dev)
         val = wp.empty((ncw, nk), dtype=wp.int32, device=dev)
         chk = wp.empty((ncw, 3), dtype=wp.float64, device=dev)
         wp.launch(K.assemble, dim=ncw, device=dev,
-                  inputs=[cand, out, t.separation, r0, t.h, d["w_curv"], y0, hr, d["rz"], d["rm"],
-                          d["r_s"], d["r_dsdY"], d["r_yp"], d["r_dydY"], d["r_curv"], res, val, chk])
+                  inputs=[cand, out, t.separation, r0, S, res, val, chk])
         fields = res.numpy().reshape(nf, n, 2, nk)
         return dict(phi=phi_d.numpy(), fres=fres.numpy(), chk=chk.numpy().reshape(n, 2, 3),
                     fields={name: fields[i] for i, name in enumerate(_SLOT_FIELDS)},
@@ -467,34 +407,54 @@ class WheelRailGeometry:
         t = self.tables
         n = y.size
         if backend == "numpy":
-            gap, yc, sc = ref.gap_grid(t, y, yaw, roll, full=True)
+            gap, yc, sc = ref.gap_grid(self.side_tables, y, yaw, roll, full=True)
         else:
             wp = warp()
             from ..kernels import geometry as K
 
             dev = get_device(self.device)
             d = self._device_data(dev)
-            ns = t.n_stations
+            ns = d["ns"]
             f64 = lambda a: wp.array(np.ascontiguousarray(a), dtype=wp.float64, device=dev)  # noqa: E731
             g_d = wp.empty((ns, 2 * n), dtype=wp.float64, device=dev)
             y_d = wp.empty((ns, 2 * n), dtype=wp.float64, device=dev)
             s_d = wp.empty((ns, 2 * n), dtype=wp.float64, device=dev)
             wp.launch(K.gap_grid, dim=(ns, 2 * n), device=dev,
-                      inputs=[f64(y), f64(yaw), f64(roll), d["eta"], d["dr"], float(t.r0),
-                              t.r_y0, t.r_hr, d["rz"], d["rm"], 1, g_d, y_d, s_d])
+                      inputs=[f64(y), f64(yaw), f64(roll), d["S"], float(t.r0), 1, g_d, y_d, s_d])
             gap = g_d.numpy().T.reshape(n, 2, ns)
             yc = y_d.numpy().T.reshape(n, 2, ns)
             sc = s_d.numpy().T.reshape(n, 2, ns)
         sgn = np.array([-1.0, 1.0])[None, :, None]
         far = gap > 0.5 * _BIG
         gap = np.where(far, _BIG, gap - dz_abs[:, None, None])
-        x = (t.r0 + t.w_z) * sc
-        return DistanceFunction(s_wheel=t.w_s.copy(), y_wheel=t.w_y.copy(), gap=gap, y_track=sgn * yc, x=x)
+        if self.side_tables[0] is self.side_tables[1]:
+            x = (t.r0 + t.w_z) * sc
+            return DistanceFunction(s_wheel=t.w_s.copy(), y_wheel=t.w_y.copy(), gap=gap, y_track=sgn * yc, x=x)
+        ns = gap.shape[-1]
+        pad = lambda a: np.pad(a, (0, ns - a.size), mode="edge")  # noqa: E731
+        s_w = np.stack([pad(q.w_s) for q in self.side_tables])
+        y_w = np.stack([pad(q.w_y) for q in self.side_tables])
+        x = (t.r0 + np.stack([pad(q.w_z) for q in self.side_tables]))[None] * sc
+        return DistanceFunction(s_wheel=s_w, y_wheel=y_w, gap=gap, y_track=sgn * yc, x=x)
 
 
 # ---------------------------------------------------------------------------
 # helpers shared by the backends
 # ---------------------------------------------------------------------------
+
+
+def _side_pair(profile, kind):
+    """(left, right) profiles of ``kind`` from one profile (both sides) or a pair."""
+    if isinstance(profile, (tuple, list)):
+        if len(profile) != 2:
+            raise GeometryError(f"{kind} must be one Profile or a (left, right) pair, got {len(profile)} items")
+        pair = tuple(profile)
+    else:
+        pair = (profile, profile)
+    for side, p in zip(("left", "right"), pair):
+        if getattr(p, "kind", None) != kind:
+            raise GeometryError(f"{kind} ({side}) must be a Profile of kind {kind!r}, got {getattr(p, 'kind', p)!r}")
+    return pair
 
 
 def _inputs(y, yaw):

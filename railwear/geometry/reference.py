@@ -9,7 +9,9 @@ and never the engine; ``WheelRailGeometry(..., backend="numpy")`` calls
 
 Wheel index ``w`` (0 left, 1 right) is the second axis of every per-wheel
 array; the left wheel is evaluated as a right wheel of the mirrored position
-(``sgn = -1, +1``), as in the kernels.
+(``sgn = -1, +1``) on the left side's tables, as in the kernels. The batched
+steps take ``tabs``: one :class:`ProfileTables` for both sides or a (left, right)
+pair; they work side by side, the per-side arrays padded to the longer grid.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 from ..errors import ConvergenceError
 from .types import _BIG, _CAND, _MAX_IT, _PHI_MAX, _SLOT_FIELDS, _TOL_GRID, ProfileTables
 
-__all__ = ["rail_eval", "station_gap", "hermite_uniform", "dgap_dphi", "wheel_point", "sides", "gap_grid",
+__all__ = ["side_tables", "rail_eval", "station_gap", "hermite_uniform", "dgap_dphi", "wheel_point", "sides", "gap_grid",
            "grid_min", "dgap_ds", "refine", "find_minima", "assemble", "solve_raw"]
 
 
@@ -160,38 +162,55 @@ def sides(ty, psi, phi):
     return t, np.sin(ps), np.cos(ps), np.sin(ph), np.cos(ph)
 
 
-def gap_grid(tab: ProfileTables, ty, psi, phi, full=False, block=2_000_000):
+def side_tables(tabs) -> tuple:
+    """(left, right) tables from one ProfileTables (both sides) or a pair."""
+    return (tabs, tabs) if isinstance(tabs, ProfileTables) else tuple(tabs)
+
+
+def _ns(tabs):
+    return max(t.n_stations for t in tabs)
+
+
+def gap_grid(tabs, ty, psi, phi, full=False, block=2_000_000):
     """Mirror of ``gap_grid``: gaps (n, 2, ns) [m] of every wheel station at (n,) positions
     (ty [m], psi, phi [rad]), in blocks of about ``block`` stations; with ``full`` also the
-    lateral track position Y [m] and sin(theta) of each closest point (else None)."""
+    lateral track position Y [m] and sin(theta) of each closest point (else None). A side's
+    stations beyond its own grid hold 1e3 m (and 0)."""
+    tabs = side_tables(tabs)
     n = ty.size
-    ns = tab.n_stations
+    ns = _ns(tabs)
     rows = max(1, block // (2 * ns))
-    gap = np.empty((n, 2, ns))
-    yc = np.empty((n, 2, ns)) if full else None
-    sc = np.empty((n, 2, ns)) if full else None
-    r0 = tab.r0
+    gap = np.full((n, 2, ns), _BIG)
+    yc = np.zeros((n, 2, ns)) if full else None
+    sc = np.zeros((n, 2, ns)) if full else None
     for a in range(0, n, rows):
         b = min(n, a + rows)
-        t, sps, cps, sph, cph = (q[..., None] for q in sides(ty[a:b], psi[a:b], phi[a:b]))
-        g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, tab.w_eta, tab.w_z, r0, tab.rail)
-        gap[a:b] = g
-        if full:
-            yc[a:b] = Y
-            sc[a:b] = st
+        pose = sides(ty[a:b], psi[a:b], phi[a:b])
+        for w, tab in enumerate(tabs):
+            t, sps, cps, sph, cph = (q[:, w, None] for q in pose)
+            g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, tab.w_eta, tab.w_z, tab.r0, tab.rail)
+            k = tab.n_stations
+            gap[a:b, w, :k] = g
+            if full:
+                yc[a:b, w, :k] = Y
+                sc[a:b, w, :k] = st
     return gap, yc, sc
 
 
-def grid_min(tab: ProfileTables, ty, psi, phi):
+def grid_min(tabs, ty, psi, phi):
     """Mirror of ``chunk_min``: smallest grid gap (n, 2) [m] of each wheel, its station (n, 2)
     and the roll derivative of that gap (n, 2) [m/rad] (signed for the wheel)."""
-    gap, _, _ = gap_grid(tab, ty, psi, phi)
+    tabs = side_tables(tabs)
+    gap, _, _ = gap_grid(tabs, ty, psi, phi)
     arg = np.argmin(gap, axis=-1)
     gmin = np.take_along_axis(gap, arg[..., None], -1)[..., 0]
-    t, sps, cps, sph, cph = sides(ty, psi, phi)
-    eta, dr = tab.w_eta[arg], tab.w_z[arg]
-    g, st, Y, m, _ = station_gap(t, sps, cps, sph, cph, eta, dr, tab.r0, tab.rail)
-    dg = np.array([-1.0, 1.0]) * dgap_dphi(sps, cps, sph, cph, eta, tab.r0 + dr, st, m)
+    pose = sides(ty, psi, phi)
+    dg = np.empty(gmin.shape)
+    for w, tab in enumerate(tabs):
+        t, sps, cps, sph, cph = (q[:, w] for q in pose)
+        eta, dr = tab.w_eta[arg[:, w]], tab.w_z[arg[:, w]]
+        g, st, Y, m, _ = station_gap(t, sps, cps, sph, cph, eta, dr, tab.r0, tab.rail)
+        dg[:, w] = (2 * w - 1.0) * dgap_dphi(sps, cps, sph, cph, eta, tab.r0 + dr, st, m)
     return gmin, arg, dg
 
 
@@ -205,15 +224,24 @@ def dgap_ds(tab: ProfileTables, s, t, sps, cps, sph, cph):
     return m * dYs - dZs
 
 
-def refine(tab: ProfileTables, ty, psi, phi, idx):
+def refine(tabs, ty, psi, phi, idx):
     """Mirror of ``refine``: sub-grid contact points by regula falsi on d(gap)/ds = 0.
 
     ``idx`` (n, 2, k) station indices (-1 empty) -> out (n, 2, k, 9) holding gap, s, y, z,
     sin(theta), Y, rail slope, d(gap)/d(roll) and inside (1.0/0.0), zeros for empty entries.
     """
-    t, sps, cps, sph, cph = (q[..., None] for q in sides(ty, psi, phi))
+    tabs = side_tables(tabs)
+    pose = sides(ty, psi, phi)
+    out = np.zeros(idx.shape + (9,))
+    for w, tab in enumerate(tabs):
+        out[:, w] = _refine_side(tab, w, [q[:, w, None] for q in pose], idx[:, w])
+    return out
+
+
+def _refine_side(tab: ProfileTables, w, pose, idx):
+    """``refine`` of the wheel w of every case: idx (n, k) -> (n, k, 9)."""
     shape = idx.shape
-    t, sps, cps, sph, cph = (np.broadcast_to(q, shape) for q in (t, sps, cps, sph, cph))
+    t, sps, cps, sph, cph = (np.broadcast_to(q, shape) for q in pose)
     ok = idx >= 0
     ns = tab.n_stations
     h = tab.h
@@ -248,28 +276,34 @@ def refine(tab: ProfileTables, ty, psi, phi, idx):
     y, z, dy, dz = wheel_point(s, h, tab.w_y, tab.w_z, tab.w_ty, tab.w_tz)
     r0 = tab.r0
     g, st, Y, m, inside = station_gap(t, sps, cps, sph, cph, tab.e_tape + y, z, r0, tab.rail)
-    sgn = np.array([-1.0, 1.0])[None, :, None]
-    d = sgn * dgap_dphi(sps, cps, sph, cph, tab.e_tape + y, r0 + z, st, m)
+    d = (2 * w - 1.0) * dgap_dphi(sps, cps, sph, cph, tab.e_tape + y, r0 + z, st, m)
     out = np.stack([g, s, y, z, st, Y, m, d, inside.astype(np.float64)], axis=-1)
     return np.where(ok[..., None], out, 0.0)
 
 
-def find_minima(tab: ProfileTables, gap):
+def find_minima(tabs, gap):
     """Mirror of ``find_minima``: gap (n, 2, ns) -> candidate stations (n, 2, 8), -1 empty.
 
-    Local minima of the grid gaps within ``tab.cand_threshold`` of the smallest;
-    neighbours separated by a rise below ``tab.prominence`` count as one; the
+    Local minima of the grid gaps (over each side's own grid) within ``cand_threshold`` of
+    the smallest; neighbours separated by a rise below ``prominence`` count as one; the
     lowest first.
     """
-    n = gap.shape[0]
-    ns = gap.shape[-1]
-    G = gap.reshape(2 * n, ns)
+    tabs = side_tables(tabs)
+    cand = np.full(gap.shape[:2] + (_CAND,), -1, dtype=np.int64)
+    for w, tab in enumerate(tabs):
+        cand[:, w] = _minima_rows(tab, gap[:, w, :tab.n_stations])
+    return cand
+
+
+def _minima_rows(tab: ProfileTables, G):
+    """``find_minima`` of the rows of G (m, ns) -> (m, 8)."""
+    ns = G.shape[-1]
     gmin = G.min(axis=1)
     loc = np.zeros(G.shape, dtype=bool)
     mid = G[:, 1:-1]
     loc[:, 1:-1] = (mid <= G[:, :-2]) & (mid < G[:, 2:]) & (mid <= (gmin + tab.cand_threshold)[:, None])
     r, c = np.nonzero(loc)
-    cand = np.full((2 * n, _CAND), -1, dtype=np.int64)
+    cand = np.full((G.shape[0], _CAND), -1, dtype=np.int64)
     if r.size:
         flat = r * ns + c
         gv = G.ravel()[flat]
@@ -289,13 +323,22 @@ def find_minima(tab: ProfileTables, gap):
         rank = np.arange(r.size) - start
         sel = rank < _CAND
         cand[r[sel], rank[sel]] = c[sel]
-    return cand.reshape(n, 2, _CAND)
+    return cand
 
 
-def assemble(tab: ProfileTables, cand, out):
-    """Mirror of ``assemble``: sort the refined candidates, keep ``tab.max_contacts`` slots and
+def assemble(tabs, cand, out):
+    """Mirror of ``assemble``: sort the refined candidates, keep ``max_contacts`` slots and
     evaluate the output fields. Returns dict(chk (n, 2, 3) = (candidates, candidates off the
     rail, smallest gap), fields {name: (n, 2, K)}, valid (n, 2, K))."""
+    tabs = side_tables(tabs)
+    parts = [_assemble_side(tab, w, cand[:, w], out[:, w]) for w, tab in enumerate(tabs)]
+    return dict(chk=np.stack([p["chk"] for p in parts], axis=1),
+                fields={name: np.stack([p["fields"][name] for p in parts], axis=1) for name in _SLOT_FIELDS},
+                valid=np.stack([p["valid"] for p in parts], axis=1))
+
+
+def _assemble_side(tab: ProfileTables, w, cand, out):
+    """``assemble`` of the wheel w of every case: cand (n, 8), out (n, 8, 9)."""
     K = tab.max_contacts
     valid_c = cand >= 0
     nc = valid_c.sum(axis=-1)
@@ -303,8 +346,8 @@ def assemble(tab: ProfileTables, cand, out):
     g_all = np.where(valid_c, out[..., 0], np.inf)
     gbest = np.where(nc > 0, g_all.min(axis=-1), 1e300)
     order = np.argsort(g_all, axis=-1, kind="stable")[..., :K]
-    o = np.take_along_axis(out, order[..., None], axis=2)
-    vc = np.take_along_axis(valid_c, order, axis=2)
+    o = np.take_along_axis(out, order[..., None], axis=1)
+    vc = np.take_along_axis(valid_c, order, axis=1)
     gap = o[..., 0] - gbest[..., None]
     valid = vc & (gap <= tab.separation + 1e-15)
     s_w = o[..., 1]
@@ -313,18 +356,17 @@ def assemble(tab: ProfileTables, cand, out):
     angle = np.arctan(-m)
     y0, hr = tab.r_y0, tab.r_hr
     z_track, _, _ = rail_eval(Y, *tab.rail)
-    sgn = np.array([-1.0, 1.0])[None, :, None]
     f = dict(gap=gap, y_wheel=o[..., 2], s_wheel=s_w,
              y_rail=hermite_uniform(Y, y0, hr, tab.r_yprof, tab.r_dydY),
              s_rail=hermite_uniform(Y, y0, hr, tab.r_s, tab.r_dsdY),
              x_contact=radius * st, radius=radius, angle=angle,
              curv_wheel_lat=np.interp(s_w, tab.w_s, tab.w_curv), curv_wheel_roll=np.cos(angle) / radius,
-             curv_rail_lat=np.interp(Y, tab.r_Y, tab.r_curv), y_track=sgn * Y, z_track=z_track)
+             curv_rail_lat=np.interp(Y, tab.r_Y, tab.r_curv), y_track=(2 * w - 1.0) * Y, z_track=z_track)
     fields = {name: np.where(valid, f[name], 0.0) for name in _SLOT_FIELDS}
     return dict(chk=np.stack([nc, nbad, gbest], axis=-1).astype(np.float64), fields=fields, valid=valid)
 
 
-def solve_raw(tab: ProfileTables, ty, psi, roll):
+def solve_raw(tab, ty, psi, roll):
     """The whole solve at (n,) positions (ty [m], psi [rad]); ``roll`` solves the roll.
 
     Returns dict(phi (n,) [rad], fres (n,) [m] (gap difference of the two wheels), chk, fields,

@@ -283,7 +283,9 @@ class ContactGeometry:
 class DistanceFunction:
     """The distance function over the wheel grid for n given positions.
 
-    ``s_wheel``, ``y_wheel`` (ns,) [m]: the grid stations on the wheel profile;
+    ``s_wheel``, ``y_wheel`` (ns,) [m]: the grid stations on the wheel profile
+    ((2, ns), one row per side, when the two sides have their own profiles: the
+    shorter grid is padded with its last station, whose padded gaps are 1e3 m);
     ``gap`` (n, 2, ns) [m]: vertical gap of each station's closest point to
     the rail (positive = apart; 1e3 m where no rail lies below);
     ``y_track`` (n, 2, ns) [m]: lateral track position of that point;

@@ -1,5 +1,9 @@
 """Wheelset-dynamics figures: the hunting wheelset, its phase plot, the bifurcation diagram.
 
+The hunting and phase figures also take a bogie's run
+(:class:`railwear.wheelset.BogieSimulationResult`): they draw both its wheelsets,
+labelled "leading wheelset" and "trailing wheelset" (:data:`BOGIE_WHEELSETS`).
+
 Each function returns a :class:`matplotlib.figure.Figure` (save it with
 :func:`railwear.plots.save_figure`, at :data:`DPI`). The hunting and phase
 figures (Figs. 9-10) draw a run after its transient (``t_transient``): the
@@ -16,7 +20,8 @@ import numpy as np
 from ..errors import ParameterError
 from .base import figure_axes, finish, new_figure
 
-__all__ = ["plot_hunting", "plot_phase", "plot_bifurcation", "flange_contact", "FLANGE_ANGLE", "DPI"]
+__all__ = ["plot_hunting", "plot_phase", "plot_bifurcation", "flange_contact", "FLANGE_ANGLE", "DPI",
+           "BOGIE_WHEELSETS"]
 
 #: resolution of the wheelset figures [dots per inch]
 DPI = 120
@@ -67,6 +72,27 @@ def _after(result, t_transient):
     return m
 
 
+#: the wheelsets of a bogie run, as the figures label them (index 0 leading, 1 trailing)
+BOGIE_WHEELSETS = ("leading wheelset", "trailing wheelset")
+
+
+def _bodies(result):
+    """[(label, run)]: the wheelsets of a run, each as a wheelset run. A bogie's run
+    (:class:`railwear.wheelset.BogieSimulationResult`: ``y`` of shape (2, n_t)) gives its
+    leading and trailing wheelset, labelled (:data:`BOGIE_WHEELSETS`); a wheelset's run itself,
+    unlabelled."""
+    if np.ndim(result.y) == 2 and callable(getattr(result, "wheelset", None)):
+        return [(name, result.wheelset(i)) for i, name in enumerate(BOGIE_WHEELSETS)]
+    return [(None, result)]
+
+
+def _mark_label(body, w):
+    """Label and gid of the flange-contact marks of wheel ``w`` (0 left, 1 right) of ``body``."""
+    if body is None:
+        return f"flange contact, {_SIDES[w]} wheel", f"flange-{_SIDES[w]}"
+    return f"flange contact, {body}, {_SIDES[w]} wheel", f"flange-{body.split()[0]}-{_SIDES[w]}"
+
+
 def _window_text(result, m, t_transient):
     t = np.asarray(result.t)[m]
     if t_transient is None:
@@ -80,9 +106,10 @@ def plot_hunting(result, *, t_transient=None, flange_angle=FLANGE_ANGLE):
 
     Parameters
     ----------
-    result : SimulationResult
+    result : SimulationResult or BogieSimulationResult
         The run (any object with ``t``, ``y``, ``psi``, ``V``; the contact panel
-        and the flange marks need ``angle``, ``valid`` and ``normal_force``).
+        and the flange marks need ``angle``, ``valid`` and ``normal_force``). A bogie's
+        run draws both its wheelsets, labelled "leading wheelset" and "trailing wheelset".
     t_transient : float, optional
         Only the samples at t >= ``t_transient`` [s] are drawn (the motion the mean
         is taken over); default: the whole run.
@@ -90,35 +117,49 @@ def plot_hunting(result, *, t_transient=None, flange_angle=FLANGE_ANGLE):
         Contact angle [rad] above which a loaded contact is flange contact (marked).
     """
     m = _after(result, t_transient)
-    has_contacts = getattr(result, "angle", None) is not None
+    bodies = _bodies(result)
+    has_contacts = getattr(bodies[0][1], "angle", None) is not None
     fig = new_figure((8, 7 if has_contacts else 5))
     ax = fig.subplots(3 if has_contacts else 2, 1, sharex=True)
-    t, y, psi = np.asarray(result.t)[m], np.asarray(result.y)[m], np.asarray(result.psi)[m]
-    ax[0].plot(t, 1e3 * y, lw=1, color="C0", label="lateral shift")
-    ax[0].set_ylabel("lateral shift y [mm]")
-    ax[1].plot(t, 1e3 * psi, lw=1, color="C1")
-    ax[1].set_ylabel("yaw psi [mrad]")
-    if has_contacts:
-        fl = flange_contact(result, flange_angle)[m]
+    t = np.asarray(result.t)[m]
+    any_flange = False
+    for k, (body, run) in enumerate(bodies):
+        y, psi = np.asarray(run.y)[m], np.asarray(run.psi)[m]
+        ls = "-" if k == 0 else "--"
+        ax[0].plot(t, 1e3 * y, lw=1, ls=ls, color="C0" if body is None else f"C{k}",
+                   label="lateral shift" if body is None else body)
+        ax[1].plot(t, 1e3 * psi, lw=1, ls=ls, color="C1" if body is None else f"C{k}",
+                   label="_yaw" if body is None else body)
+        if not has_contacts:
+            continue
+        fl = flange_contact(run, flange_angle)[m]
+        any_flange = any_flange or bool(np.any(fl))
         for w in (0, 1):
             if np.any(fl[:, w]):
-                ax[0].plot(t[fl[:, w]], 1e3 * y[fl[:, w]], ls="none", ms=3, **_MARK[w],
-                           label=f"flange contact, {_SIDES[w]} wheel", gid=f"flange-{_SIDES[w]}")
-        amax = _largest_angle(result)[m]
+                label, gid = _mark_label(body, w)
+                ax[0].plot(t[fl[:, w]], 1e3 * y[fl[:, w]], ls="none", ms=3, **_MARK[w], label=label, gid=gid)
+        amax = _largest_angle(run)[m]
         for w in (0, 1):
-            ax[2].plot(t, np.degrees(amax[:, w]), lw=1, color=_MARK[w]["color"], label=f"{_SIDES[w]} wheel")
+            ax[2].plot(t, np.degrees(amax[:, w]), lw=1, ls=ls, color=_MARK[w]["color"],
+                       label=f"{_SIDES[w]} wheel" if body is None else f"{body}, {_SIDES[w]} wheel")
+    ax[0].set_ylabel("lateral shift y [mm]")
+    ax[1].set_ylabel("yaw psi [mrad]")
+    if len(bodies) > 1:
+        ax[1].legend(fontsize=7, loc="upper right")
+    if has_contacts:
         ax[2].axhline(math.degrees(flange_angle), color="k", ls=":", lw=1,
                       label=f"flange contact above {math.degrees(flange_angle):.0f}°")
         ax[2].set_ylabel("largest loaded\ncontact angle [deg]")
-        ax[2].legend(fontsize=7, loc="upper right", ncol=3)
-        if not np.any(fl):
+        ax[2].legend(fontsize=7, loc="upper right", ncol=3 if len(bodies) == 1 else 2)
+        if not any_flange:
             ax[0].plot([], [], ls="none", label=f"no flange contact (contact angle ≤ {math.degrees(flange_angle):.0f}°)")
         ax[0].legend(fontsize=8, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False,
                      borderaxespad=0.2)
     ax[-1].set_xlabel("time t [s]")
     for a in ax:
         a.grid(alpha=0.3)
-    return finish(fig, suptitle=f"wheelset hunting at V = {result.V:.1f} m/s ({_window_text(result, m, t_transient)})")
+    what = "wheelset hunting" if len(bodies) == 1 else "bogie hunting (leading and trailing wheelset)"
+    return finish(fig, suptitle=f"{what} at V = {result.V:.1f} m/s ({_window_text(result, m, t_transient)})")
 
 
 def plot_phase(result, *, last=None, t_transient=None, flange_angle=FLANGE_ANGLE, ax=None):
@@ -126,9 +167,10 @@ def plot_phase(result, *, last=None, t_transient=None, flange_angle=FLANGE_ANGLE
 
     Parameters
     ----------
-    result : SimulationResult
+    result : SimulationResult or BogieSimulationResult
         The run (``t``, ``y``, ``psi``, ``V``; flange marks need ``angle``,
-        ``valid``, ``normal_force``).
+        ``valid``, ``normal_force``). A bogie's run draws the trajectories of both its
+        wheelsets, labelled "leading wheelset" and "trailing wheelset".
     last : float, optional
         Only the last ``last`` [s] of the run.
     t_transient : float, optional
@@ -144,20 +186,29 @@ def plot_phase(result, *, last=None, t_transient=None, flange_angle=FLANGE_ANGLE
     m = _after(result, t_transient)
     if last is not None:
         m &= t >= t[-1] - last
-    y, psi = 1e3 * np.asarray(result.y)[m], 1e3 * np.asarray(result.psi)[m]
-    ax.plot(y, psi, lw=0.8, color="C0", label="trajectory")
-    if getattr(result, "angle", None) is not None:
-        fl = flange_contact(result, flange_angle)[m]
-        for w in (0, 1):
-            if np.any(fl[:, w]):
-                ax.plot(y[fl[:, w]], psi[fl[:, w]], ls="none", ms=3, **_MARK[w],
-                        label=f"flange contact, {_SIDES[w]} wheel", gid=f"flange-{_SIDES[w]}")
-        if not np.any(fl):
+    bodies = _bodies(result)
+    contacts, any_flange = False, False
+    for k, (body, run) in enumerate(bodies):
+        y, psi = 1e3 * np.asarray(run.y)[m], 1e3 * np.asarray(run.psi)[m]
+        ax.plot(y, psi, lw=0.8, color=f"C{k}", label="trajectory" if body is None else body)
+        if getattr(run, "angle", None) is not None:
+            contacts = True
+            fl = flange_contact(run, flange_angle)[m]
+            any_flange = any_flange or bool(np.any(fl))
+            for w in (0, 1):
+                if np.any(fl[:, w]):
+                    label, gid = _mark_label(body, w)
+                    ax.plot(y[fl[:, w]], psi[fl[:, w]], ls="none", ms=3, **_MARK[w], label=label, gid=gid)
+    if contacts:
+        if not any_flange:
             ax.plot([], [], ls="none", label=f"no flange contact (angle ≤ {math.degrees(flange_angle):.0f}°)")
+        ax.legend(fontsize=7, loc="upper right")
+    elif len(bodies) > 1:
         ax.legend(fontsize=7, loc="upper right")
     ax.set_xlabel("lateral shift y [mm]")
     ax.set_ylabel("yaw psi [mrad]")
-    ax.set_title(f"phase plot, V = {result.V:.1f} m/s\n({_window_text(result, m, t_transient)})", fontsize=10)
+    what = "phase plot" if len(bodies) == 1 else "phase plot, leading and trailing wheelset"
+    ax.set_title(f"{what}, V = {result.V:.1f} m/s\n({_window_text(result, m, t_transient)})", fontsize=10)
     ax.grid(alpha=0.3)
     return finish(fig, owned)
 

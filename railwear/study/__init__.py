@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 from .config import RENAMED, SCHEMA, Spec, StudyConfig, config_unit, default_config, load_config, to_toml
+from .config import bogie_params
 from .checkpoint import Checkpoint, journal_path, load_checkpoint
 from .results import (
     EVALUATION_FIELDS,
@@ -29,7 +30,7 @@ from .results import (
     write_results,
 )
 from .reading import StudyResults, parted_means, read_results, reference_profiles
-from .rail_study import RAIL_RESULT_NAME, RailResults, rail_population, read_rail_results
+from .rail_study import RAIL_CHECKPOINT_NAME, RAIL_RESULT_NAME, RailResults, rail_population, read_rail_results
 from .build import build_integrator, build_law, build_operator
 from .runner import CHECKPOINT_NAME, RESULT_NAME, StudyResult, run_study
 from .settings import STUDY_AVERAGING, AveragingWarning
@@ -54,5 +55,6 @@ __all__ = [
     "FORMAT_VERSION", "load_sweep", "run_sweep", "Sweep", "SweepCase", "SweepResult", "case_id",
     "case_metrics", "write_summary", "summary_data", "read_summary", "SUMMARY_NAME", "OUTPUT_KEYS",
     "MissingDependencyError", "AveragingWarning", "parted_means", "EVALUATION_FIELDS", "StudyResults", "SWEEP_FILE_NAME",
-    "write_sweep_file", "RAIL_RESULT_NAME", "RailResults", "rail_population", "read_rail_results",
+    "write_sweep_file", "RAIL_RESULT_NAME", "RAIL_CHECKPOINT_NAME", "RailResults", "rail_population", "read_rail_results",
+    "bogie_params",
 ]

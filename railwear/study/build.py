@@ -6,6 +6,7 @@ condition, a load collective, or the synthetic stand-in) and the integrator
 from __future__ import annotations
 
 from .. import profiles
+from ..errors import ConfigError
 from ..evolution import CollectiveOperator, SyntheticOperator, WearOperator, make_integrator
 from ..geometry import TrackSetup
 from ..wear import make_law
@@ -35,21 +36,41 @@ def build_law(cfg: StudyConfig, mu=None):
     return make_law("usfd", patch_length=cfg.si("wear", "patch_length"), density=cfg.si("wear", "density"))
 
 
-def _profiles(cfg: StudyConfig):
-    """The (resampled) wheel and the rail profile of a config."""
-    wname = cfg["wheel"]["profile"]
-    wheel = profiles.s1002() if wname == "s1002" else profiles.load(wname, kind="wheel", units=cfg["wheel"]["units"])
-    rname = cfg["rail"]["profile"]
-    if rname == "uic60":
-        rail = profiles.uic60()
-    elif rname in ("60e1", "rail_60e1"):
-        rail = profiles.rail_60e1()
-    else:
-        rail = profiles.load(rname, kind="rail", units=cfg["rail"]["units"])
+def _wheel(cfg: StudyConfig, name):
+    """The (resampled) wheel profile ``name`` (a standard one or a file) of a config."""
+    wheel = profiles.s1002() if name == "s1002" else profiles.load(name, kind="wheel", units=cfg["wheel"]["units"])
     ds = cfg.si("wheel", "resample")
-    if ds and ds > 0:
-        wheel = wheel.resampled(ds)
-    return wheel, rail
+    return wheel.resampled(ds) if ds and ds > 0 else wheel
+
+
+def _rail(cfg: StudyConfig, name):
+    """The rail profile ``name`` (a standard one or a file) of a config."""
+    if name == "uic60":
+        return profiles.uic60()
+    if name in ("60e1", "rail_60e1"):
+        return profiles.rail_60e1()
+    return profiles.load(name, kind="rail", units=cfg["rail"]["units"])
+
+
+def _sides(cfg: StudyConfig, sec, make):
+    """One profile of ``[sec]`` for both sides, or the (left, right) pair where ``sec.left`` or
+    ``sec.right`` is given (the other side ``sec.profile``); each file read once."""
+    t = cfg[sec]
+    names = [t.get("left") or t["profile"], t.get("right") or t["profile"]]
+    if names[0] == names[1]:
+        return make(cfg, names[0])
+    return make(cfg, names[0]), make(cfg, names[1])
+
+
+def _profiles(cfg: StudyConfig):
+    """The (resampled) wheel and the rail profile of a config: each one profile, or a (left, right)
+    pair where the config gives the sides their own (``wheel.left``, ``rail.right``, ...)."""
+    wheel = _sides(cfg, "wheel", _wheel)
+    if isinstance(wheel, tuple) and wheel[0].n != wheel[1].n:
+        raise ConfigError(f"wheel.left: the two new wheels have {wheel[0].n} and {wheel[1].n} points on their wear "
+                          "grids; wheels that wear on their own grids need the same count (profiles of one arc "
+                          "length, or wheel.resample = 0 with files of equal point counts)")
+    return wheel, _sides(cfg, "rail", _rail)
 
 
 def case_laws(cfg: StudyConfig, cases, law=None) -> list:
@@ -98,7 +119,8 @@ def build_operator(cfg: StudyConfig, device=None):
     power_kw = {"averaging": averaging_of(cfg.values)}
     kw = dict(contact_law=cfg["contact"]["law"], geometry_kw=geometry_kw, model_kw=model_kw, power_kw=power_kw,
               conicity_amplitude=cfg.si("output", "conicity_amplitude"), device=device,
-              uniqueness_at=(0.0, cfg.si("study", "distance")), cellwise=cfg["wear"]["cellwise"])
+              uniqueness_at=(0.0, cfg.si("study", "distance")), cellwise=cfg["wear"]["cellwise"],
+              wheels=cfg["study"]["wheels"])
     if cfg["vehicle"].get("model", "wheelset") == "bogie":
         kw.update(vehicle="bogie", bogie_params=bogie_params(cfg))
     if cfg.values.get("case"):  # a load collective ([[case]]): the weighted sum of the cases' wear rates

@@ -70,7 +70,7 @@ def _state_history(path, attrs, data, *, s=None):
         state = _state_of({k[len("state/"):]: v for k, v in data.items() if k.startswith("state/")})
         ref_s = data["reference/s"]
         if s is not None and (ref_s.shape != np.shape(s) or not np.array_equal(ref_s, s)):
-            raise CheckpointError(f"{path}: the reference grid differs from this study's wheel profile")
+            raise CheckpointError(f"{path}: the reference grid differs from this study's profile (its arc-length grid)")
         hist = History(s=ref_s, circumference=float(attrs["circumference_m"]), V=float(attrs["speed_m_s"]))
         hist.reference = {k.split("/", 1)[1]: v for k, v in data.items()
                           if k.startswith("reference/") and k != "reference/s"}

@@ -585,6 +585,7 @@ def load_config(path_or_dict=None, *, base_dir=None) -> StudyConfig:
     values["rail"]["profile"] = _check_profile("rail.profile", values["rail"]["profile"], st.BUILTIN_RAILS,
                                                base_dir)
     values["rail"]["wheels"] = _check_wheel_source(values["rail"]["wheels"], base_dir)
+    st.check_sides(values, lambda key, v, builtins: _check_profile(key, v, builtins, base_dir))
     values["operator"]["synthetic"] = _check_synthetic(values["operator"]["synthetic"])
     _check_track(values["track"])
     _check_averaging(values)

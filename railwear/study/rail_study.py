@@ -19,8 +19,14 @@ With ``[[case]]`` tables the passages are those of the cases, each case's weight
 of the axle passages: the traffic of one rail site (the cases share its curve; they differ in
 speed, friction and irregularity seed).
 
-A rail study is not checkpointed (it is short next to a wheel study: each evaluation runs
-one trajectory per wheel of the population and case); a run that is interrupted starts again.
+The rail study is checkpointed as the wheel study is (:class:`railwear.study.Checkpoint`,
+one concept for both): after every accepted step it commits ``rail_checkpoint.h5`` (a file of
+the study result layout whose "distance" counts axle passages, plus its journal) in the output
+folder; a resumed run continues from it and ends with the same ``rail.h5`` datasets as an
+uninterrupted run (bit-identical on the CPU). The checkpoint is removed only after the run's
+final stage (the figures). :func:`rail_folder` applies the folder rules of the wheel study to
+the rail study's files (a checkpoint or result is continued with ``resume``, discarded with
+``overwrite``, else refused; one of another config is refused).
 """
 
 from __future__ import annotations
@@ -28,19 +34,24 @@ from __future__ import annotations
 import json
 import pathlib
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import CheckpointError, ConfigError
-from ..evolution import run_rail_study
+from ..errors import CheckpointError, ConfigError, StepSizeError
+from ..evolution import PASSAGES, RailWearOperator, make_integrator, mgt_per_passage, rail_study_result
+from .checkpoint import Checkpoint, journal_path, load_checkpoint
 from .config import StudyConfig, averaging_of
-from .results import atomic_write_bytes
+from .results import History, atomic_write_bytes
 
-__all__ = ["RAIL_RESULT_NAME", "RailResults", "rail_population", "run_rail_part", "read_rail_results"]
+__all__ = ["RAIL_RESULT_NAME", "RAIL_CHECKPOINT_NAME", "RailResults", "rail_population", "rail_folder",
+           "rail_operator", "rail_integrator", "run_rail_part", "remove_rail_checkpoint", "read_rail_results"]
 
 #: the rail study's result file in the output folder
 RAIL_RESULT_NAME = "rail.h5"
+#: the rail study's checkpoint in the output folder (:class:`railwear.study.Checkpoint`, plus its journal)
+RAIL_CHECKPOINT_NAME = "rail_checkpoint.h5"
 
 
 def rail_population(cfg: StudyConfig, wheel, wheel_result=None):
@@ -173,46 +184,92 @@ def read_rail_results(path) -> RailResults:
         raise CheckpointError(f"{path} cannot be read as a rail study result file ({exc})") from exc
 
 
-def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_result=None):
-    """Run the rail study of ``cfg`` into the folder ``out``; returns the path of ``rail.h5``.
+def _traffic(cfg):
+    """(axle passages, Mt per passage) of the rail study of ``cfg``."""
+    from .build import _vehicle
 
-    ``wheel_result``: the result file of the wheel study just run (``study.wear = "both"``)."""
+    per = mgt_per_passage(_vehicle(cfg))
+    return float(cfg["rail"]["mgt"]) / per, per
+
+
+def rail_folder(cfg: StudyConfig, out, resume=False, overwrite=False) -> str:
+    """The rail study's folder rules (those of the wheel study, :func:`railwear.study.run_study`).
+
+    Returns ``"resume"`` (``out`` holds a checkpoint of this config and ``resume`` is on),
+    ``"done"`` (a rail result of this config and no checkpoint, ``resume`` on: nothing to
+    run) or ``"start"``. ``overwrite`` discards the checkpoint and the result; ``resume=False``
+    refuses a folder that holds either, ``resume=True`` one of another config
+    (:class:`railwear.CheckpointError`, saying what it holds and what to do); ``"auto"``
+    starts again over one that cannot be used (with a warning).
+    """
+    out = pathlib.Path(out)
+    ckpt, path = out / RAIL_CHECKPOINT_NAME, out / RAIL_RESULT_NAME
+    if not ckpt.exists():
+        journal_path(ckpt).unlink(missing_ok=True)  # a journal whose base is gone is never read
+    if overwrite:
+        for p in (ckpt, journal_path(ckpt), path):
+            p.unlink(missing_ok=True)
+        return "start"
+    both = "--resume (resume=True) {}, or --overwrite (overwrite=True) {}; or choose another output folder"
+    if ckpt.exists():
+        try:
+            state, _ = load_checkpoint(ckpt, cfg)
+        except CheckpointError as exc:
+            if resume == "auto":
+                warnings.warn(f"starting the rail study again: {exc}", RuntimeWarning, stacklevel=3)
+                return "start"
+            if resume:
+                raise
+            raise CheckpointError(f"{out} holds a rail study checkpoint that cannot be used ({exc}): --overwrite "
+                                  "(overwrite=True) discards it; or choose another output folder") from exc
+        if resume:
+            return "resume"
+        n_total, per = _traffic(cfg)
+        raise CheckpointError(f"{out} holds a checkpoint of this rail study at {state.distance * per:.6g} of "
+                              f"{n_total * per:.6g} Mt ({state.distance:.6g} of {n_total:.6g} passages): "
+                              + both.format("continues it", "discards it and starts again"))
+    if path.exists():
+        try:
+            r = read_rail_results(path)
+        except CheckpointError as exc:
+            if resume == "auto":
+                warnings.warn(f"starting the rail study again: {exc}", RuntimeWarning, stacklevel=3)
+                return "start"
+            raise CheckpointError(f"{out} holds a rail study result that cannot be read ({exc}): --overwrite "
+                                  "(overwrite=True) replaces it; or choose another output folder") from exc
+        if r.config_digest != cfg.digest:
+            if resume == "auto":
+                return "start"
+            raise CheckpointError(f"{path} belongs to a different config; run with --overwrite (overwrite=True) "
+                                  "to replace it, or choose another output folder")
+        if not resume:
+            raise CheckpointError(f"{out} holds a rail study result ({path.name}) of this config: "
+                                  + both.format("returns it as it is", "runs it again"))
+        return "done"
+    return "start"
+
+
+def remove_rail_checkpoint(out) -> None:
+    """Delete the rail study's checkpoint in ``out`` (its base first: a journal without its base is never read)."""
+    ckpt = pathlib.Path(out) / RAIL_CHECKPOINT_NAME
+    for p in (ckpt, journal_path(ckpt)):
+        p.unlink(missing_ok=True)
+
+
+def rail_operator(cfg: StudyConfig, *, device=None, wheel_result=None):
+    """(operator, labels): the :class:`railwear.evolution.RailWearOperator` of the rail study of
+    ``cfg`` and the labels of its wheel population (:func:`rail_population`)."""
     from .build import _profiles, _vehicle, build_law, case_laws, chain_options  # (build imports the config)
 
-    t0 = time.perf_counter()
     wheel, rail = _profiles(cfg)
     ds = cfg.si("rail", "resample")
     if ds and ds > 0:
         rail = rail.resampled(ds)
     wheels, labels = rail_population(cfg, wheel, wheel_result)
     setup, geometry_kw, model_kw = chain_options(cfg)
-    params = _vehicle(cfg)
-    V = cfg.si("study", "speed")
-    it = cfg["integrator"]
     operator_kw = dict(contact_law=cfg["contact"]["law"], geometry_kw=geometry_kw, model_kw=model_kw,
                        power_kw={"averaging": averaging_of(cfg.values), "cellwise": cfg["wear"]["cellwise"]},
                        device=device)
-    mgt = float(cfg["rail"]["mgt"])
-    bar = None
-    if progress:
-        import sys
-
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=mgt, unit="Mt", desc="rail study", file=sys.stderr, mininterval=1.0,
-                   bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} Mt [{elapsed}<{remaining}{postfix}]")
-    from ..evolution import mgt_per_passage
-
-    per = mgt_per_passage(params)
-    n_total = mgt / per
-    last = [0.0]
-
-    def callback(outcome):
-        if bar is not None:
-            m = outcome.state.distance * per
-            bar.update(m - last[0])
-            last[0] = m
-
     if cfg.values.get("case"):  # the traffic of the rail's site: shares of the passages
         from .cases import build_cases
 
@@ -225,16 +282,77 @@ def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_re
                               "different speeds gives different cants)")
         operator_kw["cases"] = cases
         operator_kw["laws"] = case_laws(cfg, cases)
+    op = RailWearOperator(rail, wheels, setup, _vehicle(cfg), cfg.si("study", "speed"), build_law(cfg),
+                          **operator_kw)
+    return op, labels
+
+
+def rail_integrator(cfg: StudyConfig, n_total):
+    """The rail study's integrator over ``n_total`` axle passages (``integrator.method`` when
+    adaptive, else rk23; steps from a tenth of the traffic, at most half, at least 1e-6 of it)."""
+    it = cfg["integrator"]
     method = it["method"] if it["method"] in ("rk12", "rk23") else "rk23"
+    return make_integrator(method, rtol=it["rtol"], atol=cfg.si("integrator", "atol"), first_step=n_total / 10.0,
+                           max_step=n_total / 2.0, min_step=n_total * 1e-6,
+                           max_depth_per_step=cfg.si("integrator", "max_depth_per_step"),
+                           total_distance=n_total, variable=PASSAGES)
+
+
+def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_result=None, resume=False):
+    """Run the rail study of ``cfg`` into the folder ``out``; returns the path of ``rail.h5``.
+
+    After every accepted step the state is committed to ``out/rail_checkpoint.h5``
+    (:class:`railwear.study.Checkpoint`); the caller removes it (:func:`remove_rail_checkpoint`)
+    once its final stage is done. ``resume``: continue what ``out`` holds -- the checkpoint
+    (one of another config raises :class:`railwear.CheckpointError`), or, without one, a
+    complete ``rail.h5`` of this config, returned as is -- else start from the new rail.
+    The folder rules are the caller's (:func:`rail_folder`).
+    ``wheel_result``: the result file of the wheel study just run (``study.wear = "both"``)."""
+    t0 = time.perf_counter()
+    out = pathlib.Path(out)
+    path, ckpt = out / RAIL_RESULT_NAME, out / RAIL_CHECKPOINT_NAME
+    if resume and not ckpt.exists() and path.exists() and read_rail_results(path).config_digest == cfg.digest:
+        return path
+    op, labels = rail_operator(cfg, device=device, wheel_result=wheel_result)
+    n_total, per = _traffic(cfg)
+    integ = rail_integrator(cfg, n_total)
+    if resume and ckpt.exists():
+        checkpoint, state, hist = Checkpoint.open(ckpt, cfg, s=op.s)
+    else:
+        checkpoint = Checkpoint(ckpt, cfg)
+        state = integ.initial_state(np.zeros_like(op.s))
+        hist = History(s=op.s, circumference=float("nan"), V=op.V,
+                       reference={"rail_y": op.rail.y, "rail_z": op.rail.z})
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_total * per, unit="Mt", desc="rail study", initial=state.distance * per, file=sys.stderr,
+                   mininterval=1.0, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} Mt [{elapsed}<{remaining}{postfix}]")
     try:
-        res = run_rail_study(rail, wheels, setup, params, V, passages=n_total, law=build_law(cfg), method=method,
-                             operator_kw=operator_kw, callback=callback, rtol=it["rtol"],
-                             atol=cfg.si("integrator", "atol"), first_step=n_total / 10.0,
-                             max_step=n_total / 2.0, min_step=n_total * 1e-6,
-                             max_depth_per_step=cfg.si("integrator", "max_depth_per_step"))
+        while True:
+            if state.distance < n_total:
+                integ.ensure_f0(op, state)
+            if hist.n_rec == 0 or hist.distance[-1] != state.distance:
+                hist.record(state)
+            if state.distance >= n_total:
+                break
+            try:
+                step = integ.step(op, state, n_total)
+            except StepSizeError as exc:
+                checkpoint.commit(hist, state)
+                raise StepSizeError(f"{exc} (checkpoint of the last accepted state: {ckpt})") from exc
+            hist.add_step(step)
+            state = step.state
+            checkpoint.commit(hist, state)
+            if bar is not None:
+                bar.update(step.h * per)
+                bar.set_postfix_str(f"step {step.h:.3g} {integ.variable.unit}, max wear {np.max(state.w) * 1e3:.3f} mm")
     finally:
         if bar is not None:
             bar.close()
-    path = pathlib.Path(out) / RAIL_RESULT_NAME
-    _write(path, res, cfg, rail, labels, V, time.perf_counter() - t0)
+    res = rail_study_result(op, hist.distance, hist.w, hist.energy)
+    _write(path, res, cfg, op.rail, labels, op.V, time.perf_counter() - t0)
     return path

@@ -67,6 +67,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import __version__
+from ..evolution import mean_sides
 from .cases import CASE_UNITS
 from .folder import temp_path
 
@@ -144,6 +145,10 @@ _UNITS = {
     "history/distance": ("m", "running distance of each recorded state"),
     "history/w": ("m", "normal wear depth on the reference grid (along the reference normals, into the wheel)"),
     "history/power": ("W/m^2", "time-mean frictional power per unit wheel-surface area on the reference grid"),
+    "history/w_sides": ("m", "study.wheels = 'each': each wheel's normal wear depth (wheel 0 left, 1 right; "
+                             "history/w is their mean)"),
+    "history/power_sides": ("W/m^2", "study.wheels = 'each': each wheel's time-mean frictional power (wheel 0 "
+                                     "left, 1 right; history/power is their mean)"),
     "history/n_evals": ("1", "wear-speed operator evaluations so far"),
     "history/contact_y": ("m", "lateral wheelset shifts of the contact-position diagnostics"),
     "steps/h": ("m", "accepted step sizes (running distance)"),
@@ -286,7 +291,7 @@ class History:
                 row[i] = float(v)
         row[0], row[1] = float(d), ROLES["unknown"]
         if ev.power is not None:
-            P = np.asarray(ev.power, dtype=np.float64)
+            P = mean_sides(ev.power, self.s.size)        # study.wheels = "each": of the mean wheel
             if P.shape == self.s.shape:
                 row[-1] = float(np.sum(0.5 * (P[1:] + P[:-1]) * np.diff(self.s)))
         self.evaluations.append(row)
@@ -356,8 +361,12 @@ def _collect(hist: History, state, cfg):
         data[f"reference/{k}"] = np.asarray(v, dtype=np.float64)
     n = hist.s.size
     data["history/distance"] = np.asarray(hist.distance, dtype=np.float64)
-    data["history/w"] = np.asarray(hist.w, dtype=np.float64).reshape(-1, n)
-    data["history/power"] = np.asarray(hist.power, dtype=np.float64).reshape(-1, n)
+    for name, rows in (("w", hist.w), ("power", hist.power)):
+        a = np.asarray(rows, dtype=np.float64).reshape(len(rows), -1)
+        if a.shape[1] == 2 * n:   # study.wheels = "each": both wheels, one after the other; the mean as history/w
+            data[f"history/{name}_sides"] = a.reshape(-1, 2, n)
+            a = mean_sides(a, n)
+        data[f"history/{name}"] = a.reshape(-1, n)
     data["history/n_evals"] = np.asarray(hist.n_evals, dtype=np.int64)
     if hist.contact_y is not None:
         data["history/contact_y"] = np.asarray(hist.contact_y, dtype=np.float64)
@@ -411,6 +420,8 @@ def _axes(k, ndim) -> tuple:
     rows = {"history": "history/distance", "history/info": "history/distance", "steps": "steps/step",
             "evaluations": "evaluations/evaluation", "checks/uniqueness": "checks/uniqueness/distance"}
     want = {"history/w": ("history/distance", "history/s"), "history/power": ("history/distance", "history/s"),
+            "history/w_sides": ("history/distance", "wheel", "history/s"),
+            "history/power_sides": ("history/distance", "wheel", "history/s"),
             "reference/wheel_y": ("reference/s",), "reference/wheel_z": ("reference/s",),
             "reference/rail_y": ("rail_point",), "reference/rail_z": ("rail_point",), "energy": ("s",)}.get(k)
     if want is None and group in rows:

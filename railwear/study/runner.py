@@ -49,12 +49,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import CheckpointError, ConfigError, RailwearWarning, StepSizeError
-from ..evolution import cell_weights, worn_volume
+from ..evolution import cell_weights, mean_sides, worn_volume
 from .build import build_integrator, build_operator
 from .checkpoint import Checkpoint, journal_path, load_checkpoint
 from .config import load_config
 from .folder import clean_temp_files, folder_lock, output_folder
-from .rail_study import RAIL_RESULT_NAME, RailResults, read_rail_results, run_rail_part
+from .rail_study import (RAIL_CHECKPOINT_NAME, RAIL_RESULT_NAME, RailResults, rail_folder, read_rail_results,
+                         remove_rail_checkpoint, run_rail_part)
 from .reading import StudyResults, parted_means, read_results
 from .results import History, atomic_write_text, write_results
 from .settings import AveragingWarning, averaging_warnings
@@ -170,6 +171,7 @@ def _reference_arrays(op):
     ref = {}
     wheel = getattr(op, "wheel", None)
     rail = getattr(op, "rail", None)
+    rail = rail[1] if isinstance(rail, tuple) else rail    # rails of their own: the right one
     if wheel is not None:
         ref["wheel_y"], ref["wheel_z"] = wheel.y, wheel.z
     if rail is not None:
@@ -178,13 +180,14 @@ def _reference_arrays(op):
 
 
 def _summary(hist, state, cfg, op):
-    w = state.w
+    w = mean_sides(state.w, hist.s.size)                  # study.wheels = "each": of the mean wheel
     vol = worn_volume(hist.s, w, op.circumference)
-    out = {"distance_m": float(state.distance), "max_wear_m": float(np.max(w)), "worn_volume_m3": vol,
+    out = {"distance_m": float(state.distance), "max_wear_m": float(np.max(state.w)), "worn_volume_m3": vol,
            "n_steps": int(state.n_steps), "n_evals": int(state.n_evals), "n_rejected": int(state.n_rejected),
            "method": cfg["integrator"]["method"], "wear_law": cfg["wear"]["law"]}
     if hist.energy is not None:
-        out["dissipated_energy_J"] = float(op.circumference * np.dot(cell_weights(hist.s), hist.energy))
+        out["dissipated_energy_J"] = float(op.circumference * np.dot(cell_weights(hist.s),
+                                                                     mean_sides(hist.energy, hist.s.size)))
     return out
 
 
@@ -350,39 +353,39 @@ def run_study(config=None, *, outdir=None, resume=False, overwrite=False, device
             return _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_heap, finalize,
                                t_start)
         # "both": the rail study under the worn wheels is the wheel study's last stage (before its
-        # figures), so that a run killed inside it is resumed there
+        # figures), so that a run killed inside it is resumed there (from the rail study's checkpoint)
         rail_path = out / RAIL_RESULT_NAME
+        rail_mode = rail_folder(cfg, out, resume, overwrite)
 
         def both(res):
-            run_rail_part(cfg, out, device=device, progress=progress, wheel_result=res.path)
+            run_rail_part(cfg, out, device=device, progress=progress, wheel_result=res.path,
+                          resume=rail_mode != "start")
             if finalize is not None:
                 finalize(replace(res, rail_path=rail_path))
+            remove_rail_checkpoint(out)
 
         res = _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_heap, both, t_start)
         return replace(res, rail_path=rail_path if rail_path.exists() else None)
 
 
 def _run_rail_only(cfg, out, resume, overwrite, device, progress, finalize, t_start):
-    """``study.wear = "rail"``: the rail study alone (:mod:`railwear.study.rail_study`); not
-    checkpointed, so a folder holding its result is returned as is (resume) or replaced
-    (overwrite)."""
+    """``study.wear = "rail"``: the rail study alone (:mod:`railwear.study.rail_study`), checkpointed
+    as the wheel study is (``rail_checkpoint.h5``, removed after ``finalize``); the folder rules are
+    the wheel study's (:func:`railwear.study.rail_study.rail_folder`)."""
     path = out / RAIL_RESULT_NAME
-    if path.exists() and not overwrite:
-        r = read_rail_results(path)
-        if not resume:
-            raise CheckpointError(f"{out} holds a rail study result ({path.name}); run with --overwrite "
-                                  "(overwrite=True) to replace it, or choose another output folder")
-        if r.config_digest != cfg.digest:
-            raise CheckpointError(f"{path} belongs to a different config; run with --overwrite to replace it")
-        done = True
-    else:
-        run_rail_part(cfg, out, device=device, progress=progress)
-        r, done = read_rail_results(path), False
+    mode = rail_folder(cfg, out, resume, overwrite)
+    if mode == "start" and resume is True:
+        raise CheckpointError(f"nothing to resume in {out} (no {RAIL_CHECKPOINT_NAME}); run without --resume")
+    done = mode == "done"
+    if not done:
+        run_rail_part(cfg, out, device=device, progress=progress, resume=mode == "resume")
+    r = read_rail_results(path)
     res = StudyResult(path=path, outdir=out, distance=0.0, max_wear=float(np.max(r.w[-1])) if r.w.size else 0.0,
                       n_steps=len(r.mgt) - 1, n_evals=0, n_rejected=0, wall_time=time.perf_counter() - t_start,
                       timings={} if done else {"wall_total_s": time.perf_counter() - t_start}, rail_path=path)
     if finalize is not None and not done:
         finalize(res)
+    remove_rail_checkpoint(out)  # after the final stage: a run killed in it is resumed there
     return res
 
 
@@ -422,14 +425,18 @@ def _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_h
         _bound_c_heap(start=True)
     op = operator if operator is not None else build_operator(cfg, device)
     s = np.asarray(op.s, dtype=np.float64)
+    n_state = int(getattr(op, "n_state", s.size))   # 2 n with study.wheels = "each": both wheels' depths
     integ = build_integrator(cfg, s)
     disk = functools.partial(_disk, out, ckpt)
+    if resume and n_state != s.size:
+        raise ConfigError("study.wheels = 'each': a study whose wheels wear on their own grids cannot be resumed "
+                          "yet; run it again without resume (overwrite=True)")
     if resume:
         with disk("the checkpoint"):
             checkpoint, state, hist = Checkpoint.open(ckpt, cfg, s=s)
     else:
         checkpoint = Checkpoint(ckpt, cfg)
-        state = integ.initial_state(np.zeros_like(s))
+        state = integ.initial_state(np.zeros(n_state))
         hist = History(s=s, circumference=float(op.circumference), V=float(op.V), reference=_reference_arrays(op),
                        contact_y=getattr(op, "contact_y", None))
         for msg in averaging_warnings(cfg.values):  # legal but untrustworthy settings (warned by load_config)

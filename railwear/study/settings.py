@@ -32,7 +32,7 @@ __all__ = ["StudySettings", "WheelSettings", "RailSettings", "GeometrySettings",
            "BALANCED_CANT_LIMIT", "IRREGULARITY_LEVELS",
            "STUDY_AVERAGING", "BUILTIN_WHEELS", "BUILTIN_RAILS", "AveragingWarning", "hunting_period",
            "SPEED_BOUNDS", "MAX_DISTANCE", "MIN_STEP", "MIN_RESAMPLE", "MAX_TABLE_NODES", "MAX_CHUNK_SAMPLES",
-           "KLINGEL_CONICITY", "check_ranges", "averaging_warnings", "parse_inclination"]
+           "KLINGEL_CONICITY", "check_ranges", "check_sides", "averaging_warnings", "parse_inclination"]
 
 # Ranges of the study's settings (SI). A value outside raises a ConfigError naming
 # the key and the range; the ranges hold every real wheel-rail case with room to
@@ -120,6 +120,10 @@ class StudySettings:
     wear: str = quantity("wheel", None, "what wears: 'wheel' (the wheel over the running distance), 'rail' "
                          "(the rail under a wheel population, over the traffic rail.mgt) or 'both' (the wheel "
                          "study, then the rail under its worn wheels)", choices=("wheel", "rail", "both"))
+    wheels: str = quantity("mean", None, "how the wheelset's wheels wear: 'mean' (one profile worn by both wheels "
+                           "alike, the mean of the two: traffic in both directions) or 'each' (every wheel on its "
+                           "own grid: the state and the results hold both, the measures per side)",
+                           choices=("mean", "each"))
 
 
 @dataclass(frozen=True)
@@ -127,6 +131,11 @@ class WheelSettings:
     """``[wheel]``: the wheel profile and the wear grid."""
 
     profile: str = quantity("s1002", None, "standard wheel profile (s1002) or a profile file")
+    left: str | None = quantity(None, None, "new profile of the left wheel (standard or file, given in the "
+                                "right-hand frame: flange toward y < 0; mirrored into place); default: profile; "
+                                "needs study.wheels = 'each'")
+    right: str | None = quantity(None, None, "new profile of the right wheel (standard or file); default: profile; "
+                                 "needs study.wheels = 'each'")
     units: str = quantity("mm", None, "length unit of a profile file", choices=("mm", "m"))
     resample: float = quantity(0.5e-3, "m", "arc-length spacing of the wear grid (0 keeps the profile's own "
                                "grid)", config_unit="mm", nonneg=True, bounds=(0.0, 2.0e-3))
@@ -137,6 +146,11 @@ class RailSettings:
     """``[rail]``: the rail profile and, for ``study.wear = "rail"`` or ``"both"``, its wear study."""
 
     profile: str = quantity("uic60", None, "standard rail profile (uic60, 60e1) or a profile file")
+    left: str | None = quantity(None, None, "profile of the left rail (standard or file, given in the right-hand "
+                                "frame: gauge side toward y < 0; mirrored into place); default: profile; wheel "
+                                "study only")
+    right: str | None = quantity(None, None, "profile of the right rail (standard or file); default: profile; wheel "
+                                 "study only")
     units: str = quantity("mm", None, "length unit of a profile file", choices=("mm", "m"))
     mgt: float = quantity(1.0, "", "traffic of the rail study [million gross tonnes, Mt]", positive=True,
                           bounds=(0.0, 1.0e4))
@@ -273,6 +287,37 @@ def _err(key, msg):
 
 def _field(name, owner=None):
     return {f.name: f for f in fields(owner or StudySettings)}[name]
+
+
+def check_sides(values, check_profile) -> None:
+    """The per-side profiles (``wheel.left``/``right``, ``rail.left``/``right``, each checked by
+    ``check_profile(key, value, builtins)``) and ``study.wheels`` against the rest of validated config
+    ``values``: a :class:`railwear.ConfigError` naming the key of a combination the chain cannot run."""
+    for sec, builtins in (("wheel", BUILTIN_WHEELS), ("rail", BUILTIN_RAILS)):
+        for side in ("left", "right"):
+            if values[sec].get(side) is not None:
+                values[sec][side] = check_profile(f"{sec}.{side}", values[sec][side], builtins)
+    each = values["study"]["wheels"] == "each"
+    wheel_pair = [s for s in ("left", "right") if values["wheel"].get(s) is not None]
+    rail_pair = [s for s in ("left", "right") if values["rail"].get(s) is not None]
+    if wheel_pair and not each:
+        raise ConfigError(f"wheel.{wheel_pair[0]}: wheels of their own need study.wheels = 'each' (with 'mean' both "
+                          "wheels wear one profile, wheel.profile)")
+    if rail_pair and values["study"]["wear"] != "wheel":
+        raise ConfigError(f"rail.{rail_pair[0]}: the rail study wears one rail, rail.profile; rails of their own "
+                          "are for the wheel study (study.wear = 'wheel')")
+    if not each:
+        return
+    for key, bad, why in (
+            ("study.wear", values["study"]["wear"] != "wheel", "the rail study's wheel population wears one profile"),
+            ("vehicle.model", values["vehicle"].get("model", "wheelset") != "wheelset",
+             "the bogie's four wheels wear one profile"),
+            ("integrator.method", values["integrator"]["method"] == "smoothed",
+             "the smoothed method's Laplacian runs on one wheel's grid"),
+            ("operator.kind", values["operator"]["kind"] != "wheelset", "the synthetic operator has no wheels")):
+        if bad:
+            raise ConfigError(f"{key}: study.wheels = 'each' is not available here ({why}); use study.wheels = "
+                              "'mean'")
 
 
 def check_ranges(values) -> None:

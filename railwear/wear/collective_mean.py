@@ -51,7 +51,7 @@ def _check_cases(cases) -> list[dict]:
 def mean_wear_powers(model: WheelsetModel | BogieModel, cases, *, averaging=None, initial_state=None, tol=None,
                      normal=None, tangential=None, solver=None, nx=None, ny=None, t_transient=None, t_chunk=None,
                      dt_sample=None, t_max=None, engine=None, ensemble=None, seed=None, n_stable=3, min_chunks=4,
-                     raise_on_failure=True, sim_kw=None, wear_law=None) -> list[WearPower]:
+                     raise_on_failure=True, sim_kw=None, wear_law=None, wheels="mean") -> list[WearPower]:
     """Time-mean frictional power on the wheel profile of each case, all cases in one batched run.
 
     Each case's result means what ``mean_wear_power(model, V, curve=..., track=..., **options)``
@@ -74,7 +74,7 @@ def mean_wear_powers(model: WheelsetModel | BogieModel, cases, *, averaging=None
         track optional): each case's running condition; a case's track must cover
         ``V (t_transient + t_max)`` [m].
     averaging, initial_state, tol, normal, tangential, solver, nx, ny, t_transient, t_chunk, dt_sample, t_max,
-    engine, ensemble, seed, n_stable, min_chunks, raise_on_failure, sim_kw, wear_law
+    engine, ensemble, seed, n_stable, min_chunks, raise_on_failure, sim_kw, wear_law, wheels
         As for :func:`railwear.wear.mean_wear_power`, common to all cases. With
         ``raise_on_failure`` the :class:`~railwear.errors.ConvergenceError` of the first
         unconverged case (in the order given) is raised after the run.
@@ -90,7 +90,7 @@ def mean_wear_powers(model: WheelsetModel | BogieModel, cases, *, averaging=None
     run = _setup(model, averaging, initial_state, ensemble, raise_on_failure, sim_kw, wear_law,
                  dict(tol=tol, normal=normal, tangential=tangential, solver=solver, nx=nx, ny=ny,
                       t_transient=t_transient, t_chunk=t_chunk, dt_sample=dt_sample, t_max=t_max, engine=engine,
-                      seed=seed))
+                      seed=seed), sides=wheels == "each")
     n_c, K = len(cases), run.Q.shape[0]
     speeds = np.array([c["V"] for c in cases])
     Q = np.tile(run.Q, (n_c, 1))                                     # case-major: case c's members c K ..

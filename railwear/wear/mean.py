@@ -31,7 +31,12 @@ from .laws import WearLaw
 from .sampling import FLANGE_ANGLE, _run_members
 
 __all__ = ["Averaging", "WearPower", "mean_wear_power", "FLANGE_ANGLE", "MOTION_CODES", "ATTRACTORS",
-           "ENSEMBLE_REGION", "BOGIE_ENSEMBLE_REGION", "FLANGE_SHARE", "ensemble_states", "attractor_of"]
+           "ENSEMBLE_REGION", "BOGIE_ENSEMBLE_REGION", "FLANGE_SHARE", "WHEELS", "ensemble_states", "attractor_of"]
+
+#: How the wheels of a run wear (``mean_wear_power(wheels=)``): "mean", one profile worn by both
+#: wheels alike, the mean of the two (traffic in both directions); "each", every wheel its own
+#: (``info["wheel_power"]``: left, right).
+WHEELS = ("mean", "each")
 
 #: Relative change of the running mean below which a "fixed" average stops early
 #: (the mean no longer changes: a steady, non-hunting wheelset).
@@ -68,7 +73,11 @@ class Averaging:
     t_chunk : float
         Averaging chunk [s]: the mean is checked after each.
     dt_sample : float
-        Sampling interval of the contact states [s], <= ``t_chunk``.
+        Sampling interval of the contact states [s], <= ``t_chunk``. The default 1 ms: on
+        S1002/UIC60 1:40 in flange hunting at 153 m/s (57 samples a cycle) the mean of 16
+        members over 2 s lies 1.0 % (relative L2) from the one sampled every 0.25 ms, as
+        at 0.5 ms, and the converged mean of 64 members moves by 0.05 % from 0.5 to 1 ms
+        (``benchmarks/RESULTS.md``, "The ensemble of 64").
     t_max : float
         Longest averaging time [s] (the averaging time in "fixed" mode).
     initial_state : tuple
@@ -115,7 +124,7 @@ class Averaging:
     t_transient: float = quantity(2.0, "s", "discarded transient", nonneg=True, bounds=(0.0, 1000.0))
     t_chunk: float = quantity(0.5, "s", "averaging chunk (the mean is checked after each)", positive=True,
                               bounds=(0.0, 100.0))
-    dt_sample: float = quantity(5e-4, "s", "sampling interval of the contact states", positive=True,
+    dt_sample: float = quantity(1e-3, "s", "sampling interval of the contact states", positive=True,
                                 bounds=(1e-6, 10.0))
     t_max: float = quantity(30.0, "s", "longest averaging time (the averaging time when 'fixed')",
                             positive=True, bounds=(0.0, 1000.0))
@@ -326,7 +335,7 @@ def mean_wear_power(model: WheelsetModel | BogieModel, V, *, averaging=None, ini
                     tangential=None, solver=None,
                     nx=None, ny=None, t_transient=None, t_chunk=None, dt_sample=None, t_max=None,
                     engine=None, ensemble=None, seed=None, n_stable=3, min_chunks=4, raise_on_failure=True,
-                    sim_kw=None, wear_law=None, curve=None, track=None) -> WearPower:
+                    sim_kw=None, wear_law=None, curve=None, track=None, wheels="mean") -> WearPower:
     """Time-mean frictional power per unit area of wheel surface along the wheel profile.
 
     Integrates ``t_transient`` [s] from ``initial_state``, then chunks of
@@ -416,6 +425,12 @@ def mean_wear_power(model: WheelsetModel | BogieModel, V, *, averaging=None, ini
         of one (or None) per member of an ensemble. The track is read from x = 0 at the
         start of the transient on, x = V t over the whole run (chunks included), so it must
         cover V (t_transient + t_max) [m] (docs/theory/track.md).
+    wheels : {"mean", "each"}
+        "mean" (default): ``power`` is the mean over the two wheels, the profile worn by
+        traffic in both directions. "each": also each wheel's own mean, ``info["wheel_power"]``
+        (2, n_s) [W/m^2] (row 0 the left wheel, on the left wheel's profile point for point,
+        ``model.geometry.wheels[0]``; with ``wear_law`` also ``info["wheel_rate"]`` [m/s]);
+        ``power`` is their mean and the convergence test runs on it.
 
     Returns
     -------
@@ -446,10 +461,12 @@ def mean_wear_power(model: WheelsetModel | BogieModel, V, *, averaging=None, ini
     :class:`Averaging` for its measured error).
     """
     V = check_speed(V)
+    if wheels not in WHEELS:
+        raise ParameterError(f"wheels must be one of {list(WHEELS)}, got {wheels!r}")
     run = _setup(model, averaging, initial_state, ensemble, raise_on_failure, sim_kw, wear_law,
                  dict(tol=tol, normal=normal, tangential=tangential, solver=solver, nx=nx, ny=ny,
                       t_transient=t_transient, t_chunk=t_chunk, dt_sample=dt_sample, t_max=t_max, engine=engine,
-                      seed=seed))
+                      seed=seed), sides=wheels == "each")
     members, hists, n_patch, timings = _run(run, V, run.Q, curve, track, n_stable, min_chunks, wear_law)
     return _case_result(run, V, members, hists[0], n_patch, timings)
 
@@ -468,9 +485,10 @@ class _Run:
     raise_on_failure: bool
     s_grid: np.ndarray
     sim_kw: dict
+    sides: bool = False
 
 
-def _setup(model, averaging, initial_state, ensemble, raise_on_failure, sim_kw, wear_law, given) -> _Run:
+def _setup(model, averaging, initial_state, ensemble, raise_on_failure, sim_kw, wear_law, given, sides=False) -> _Run:
     """The settings of :func:`mean_wear_power` (and of each case of :func:`mean_wear_powers`) checked:
     the averaging with ``given`` replacing its fields, the members' initial states, the profile grid."""
     one_state = initial_state if (initial_state is not None and np.ndim(initial_state) != 2) else None
@@ -496,7 +514,7 @@ def _setup(model, averaging, initial_state, ensemble, raise_on_failure, sim_kw, 
     sim_kw = dict(({"rtol": 1e-3} if avg.engine == "scipy" else {"rtol": 1e-5}) if sim_kw is None else sim_kw)
     if wear_law is not None and not isinstance(wear_law, WearLaw):
         raise ParameterError(f"wear_law must be a WearLaw (railwear.wear.make_law(...)), got {wear_law!r}")
-    return _Run(model, ws_model, n_ws, avg, Q, is_ensemble, tol, raise_on_failure, s_grid, sim_kw)
+    return _Run(model, ws_model, n_ws, avg, Q, is_ensemble, tol, raise_on_failure, s_grid, sim_kw, bool(sides))
 
 
 def _run(run, V, Q, curve, track, n_stable, min_chunks, wear_law, group=None, n_groups=1):
@@ -506,7 +524,7 @@ def _run(run, V, Q, curve, track, n_stable, min_chunks, wear_law, group=None, n_
                         curve=curve, track=track, t_transient=avg.t_transient, t_chunk=avg.t_chunk,
                         dt_sample=avg.dt_sample, t_max=avg.t_max, tol=run.tol, n_stable=n_stable,
                         min_chunks=min_chunks, tangential=avg.tangential, normal=avg.normal, nx=avg.nx, ny=avg.ny,
-                        bound=avg.bound, law=wear_law, group=group, n_groups=n_groups)
+                        bound=avg.bound, law=wear_law, group=group, n_groups=n_groups, sides=run.sides)
 
 
 def _case_result(run, V, members, hist, n_patch, timings, raise_on_failure=None) -> WearPower:
@@ -521,11 +539,12 @@ def _case_result(run, V, members, hist, n_patch, timings, raise_on_failure=None)
             f"mean wear power {who}did not converge to tol = {run.tol} within t_max = {avg.t_max} s at V = {V} m/s "
             f"(last relative changes {np.round(last, 4).tolist()}); raise t_max or tol")
     return _result(run.ws_model, V, run.s_grid, members, Q, run.is_ensemble, hist, converged, avg, avg.dt_sample,
-                   timings, int(np.sum(n_patch)), avg.tangential, "bogie" if run.n_ws > 1 else "wheelset")
+                   timings, int(np.sum(n_patch)), avg.tangential, "bogie" if run.n_ws > 1 else "wheelset",
+                   sides=run.sides)
 
 
 def _result(model, V, s_grid, members, Q, is_ensemble, hist, converged, avg, dt_sample, timings, n_patch, solver,
-            vehicle="wheelset"):
+            vehicle="wheelset", sides=False):
     K = len(members)
     res = [m.result(dt_sample) for m in members]
     P = np.array([r[0] for r in res])
@@ -561,6 +580,13 @@ def _result(model, V, s_grid, members, Q, is_ensemble, hist, converged, avg, dt_
             "member_n_chunks": np.array([len(m.ys) for m in members], float), "member_rel_change": rel,
             "member_initial_state": Q.copy(), "vehicle": vehicle,
             "wheelset_power": np.mean([r[7] for r in res], axis=0)}
+    if sides:   # the slots are (wheelset, wheel): each wheel's own mean, the wheelsets' as the mean of their wheels
+        n_ws = info["wheelset_power"].shape[0] // 2
+        per = info["wheelset_power"].reshape(n_ws, 2, -1)
+        info["wheel_power"] = per.mean(axis=0)
+        info["wheelset_power"] = per.mean(axis=1)
+        if res[0][8] is not None:
+            info["wheel_rate"] = np.mean([r[8] for r in res], axis=0).reshape(n_ws, 2, -1).mean(axis=0)
     return WearPower(s=s_grid, power=power, history=np.array(hist), converged=bool(converged),
                      t_total=float(t_tot.max()), n_samples=int(sum(r[1] for r in res)), V=V, info=info,
                      members=P, spread=P.std(axis=0), initial_states=Q.copy(), attractor=att, shares=shares,

@@ -21,12 +21,10 @@ Free functions: ``device=None`` is Warp's default device.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
-from .._warp import get_device, warp
+from .._warp import cpu_threads as _cpu_count
+from .._warp import get_device, launch_parts, run_parts, warp
 from ..errors import ContactError, ParameterError
 from ..contact import fastsim_params, hertz_patch
 from ..kernels.wear import fastsim_wear_strips, strips_to_profile
@@ -256,28 +254,14 @@ def fastsim_on_profile(a, b, N, creepage, s_contact, s_grid, *, mu, G=None, nu=N
                   outputs=[out], device=dev)
         return out.numpy()
 
-    # a CPU launch runs on one core (and releases the GIL): large batches are split over the
-    # cores in fixed parts, whose sums are added in order (deterministic)
-    k = 1 if dev.is_cuda or n * int(ny) < _SPLIT_STRIPS else min(_cpu_count(), -(-n * int(ny) // _SPLIT_STRIPS))
-    if k == 1:
-        tot = launch(slice(0, n))
-    else:
-        cut = np.linspace(0, n, k + 1).astype(int)
-        with ThreadPoolExecutor(k) as ex:
-            parts = list(ex.map(launch, [slice(int(i0), int(i1)) for i0, i1 in zip(cut[:-1], cut[1:])]))
-        tot = parts[0]
-        for q in parts[1:]:
-            tot = tot + q
+    # a CPU launch runs on one core: a large batch is split over the cores (launch_parts), the
+    # parts' sums added in order (deterministic; the same as one launch to round-off)
+    parts = launch_parts(n, dev, max(1, _SPLIT_STRIPS // int(ny)), cores=_cpu_count())
+    tot = None
+    for q in run_parts(lambda i0, i1: launch(slice(i0, i1)), parts):
+        tot = q if tot is None else tot + q
     return (tot / widths[None, :]).reshape(n_q, m, -1)
 
 
-#: Strips of a CPU batch above which :func:`fastsim_on_profile` splits it over the cores
-_SPLIT_STRIPS = 200_000
-
-
-def _cpu_count() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
+#: Least strips in each part of a CPU batch that :func:`fastsim_on_profile` splits over the cores
+_SPLIT_STRIPS = 100_000

@@ -157,15 +157,20 @@ def _numerical(model, smp, sel, idx, nx, ny):
     res = numerical_patches(wheel, rail, s_c, smp["s_rail"][sel], smp["angle"][sel], smp["radius"][sel],
                             smp["normal_force"][sel], smp["a"][sel], smp["b"][sel], nx=int(nx), ny=int(ny),
                             mirror=idx[:, 2] == 0, neighbour_lo=lo, neighbour_hi=hi, G=p.G, nu=p.nu,
-                            tol=NORMAL_TOL)
+                            tol=NORMAL_TOL, device=model.device)
     return res.patch
 
 
 def _patch_power(model: WheelsetModel, V, smp, rows, n_rows, s_grid, *, tangential, nx, ny, bound="elliptic",
-                 law=None, fused=None, normal="hertz"):
+                 law=None, fused=None, normal="hertz", sides=False):
     """Sum over samples of the wheel-surface power density on ``s_grid`` [W/m^2 x samples],
     averaged over the two wheels, per output row; with a wear ``law`` also the sum of the
     cell-wise wear depth rate of the wheel surface [m/s x samples].
+
+    ``sides``: keep the wheels apart instead: output row ``2 r + w`` holds the sums of wheel
+    w (0 left, 1 right) of row r (2 ``n_rows`` rows), each wheel on its own profile (a left
+    wheel of its own, ``model.geometry.wheels[0]``, with the point count of ``s_grid``, has its
+    contacts moved to ``s_grid`` point for point).
 
     ``smp`` holds the contact fields (:data:`_FIELDS`) of n trajectories at n_t samples
     ((n, n_t, 2, K[, 3])); ``rows`` (n, n_t) the output row of each sample; ``V`` [m/s] one
@@ -197,6 +202,10 @@ def _patch_power(model: WheelsetModel, V, smp, rows, n_rows, s_grid, *, tangenti
     w = 1.0 / (2.0 * np.pi * smp["radius"][sel])       # per unit wheel area / per revolution
     r = rows[idx[:, 0], idx[:, 1]]
     s_c, ang = smp["s_wheel"][sel], smp["angle"][sel]
+    half = 0.5                                        # the mean over the two wheels
+    if sides:
+        r, n_rows, half = 2 * r + idx[:, 2], 2 * n_rows, 1.0
+        s_c = np.where(left, _left_to_grid(model, s_c, s_grid), s_c)
     if tangential not in ("fastsim", "exact"):
         raise ParameterError(f"tangential must be 'fastsim' or 'exact', got {tangential!r}")
     if normal not in ("hertz", "numerical"):
@@ -213,8 +222,8 @@ def _patch_power(model: WheelsetModel, V, smp, rows, n_rows, s_grid, *, tangenti
                                  weights=w, mirror=left, rows=r, n_rows=n_rows, bound=bound, law=law,
                                  device=device)
         t3 = time.perf_counter()
-        return 0.5 * acc.transpose(1, 0, 2), int(n_p), {"patch_build": t2 - t0, "patch_solve": t3 - t2,
-                                                        "accumulate": 0.0}
+        return half * acc.transpose(1, 0, 2), int(n_p), {"patch_build": t2 - t0, "patch_solve": t3 - t2,
+                                                         "accumulate": 0.0}
     per = max(1, _CELLS_PER_CALL // (int(nx) * int(ny)))
     ys, Ps = np.empty((n_p, int(ny))), np.empty((n_p, int(ny)))
     Ws = np.empty((n_p, int(ny))) if law is not None else None
@@ -270,7 +279,20 @@ def _patch_power(model: WheelsetModel, V, smp, rows, n_rows, s_grid, *, tangenti
     acc = accumulate_on_profile(ys, Ps, s_c, ang, s_grid, weights=w, rows=r, n_rows=n_q * n_rows, device=device)
     acc = np.asarray(acc, float).reshape(n_q, n_rows, n_s).transpose(1, 0, 2)
     t3 = time.perf_counter()
-    return 0.5 * acc, int(n_p), {"patch_build": t_build + (t1 - t0), "patch_solve": t_solve, "accumulate": t3 - t2}
+    return half * acc, int(n_p), {"patch_build": t_build + (t1 - t0), "patch_solve": t_solve, "accumulate": t3 - t2}
+
+
+def _left_to_grid(model, s_c, s_grid):
+    """Arc lengths ``s_c`` [m] on the left wheel's own profile moved to ``s_grid`` point for point
+    (unchanged when the left wheel is the right one)."""
+    wheels = getattr(model.geometry, "wheels", None)
+    if wheels is None or wheels[0] is wheels[1]:
+        return s_c
+    s_left = np.asarray(wheels[0].s, float)
+    if s_left.size != s_grid.size:
+        raise ParameterError(f"the left wheel profile has {s_left.size} points and the grid {s_grid.size}: "
+                             "wheels that wear on their own grids must share the point count")
+    return np.interp(s_c, s_left, s_grid)
 
 
 def _stepper(model, engine, V, sim_kw, curve=None, track=None):
@@ -364,10 +386,7 @@ def _stepper(model, engine, V, sim_kw, curve=None, track=None):
 
     def sim(q, T, ci, ti, V, x0, t_eval=None):
         if bogie:                          # the scalar bogie: its SciPy path (LSODA by default)
-            if ti is not None:
-                raise ParameterError("engine='scipy' runs the bogie on the ideal track only (BogieModel.simulate "
-                                     "takes no track): pass engine='batch' for a run on an irregular track")
-            return model.simulate(V, (0.0, T), q, t_eval=t_eval, curve=ci, **sim_kw)
+            return model.simulate(V, (0.0, T), q, t_eval=t_eval, curve=ci, track=ti, x0=x0, **sim_kw)
         return model.simulate(V, (0.0, T), q, t_eval=t_eval, curve=ci, track=ti, x0=x0, **sim_kw)
 
     def transient(Q, t, members=None):
@@ -438,8 +457,11 @@ class _Member:
             return False
         mean = self.total[:, 0].mean(axis=0) / self.n_samp
         if self.mean_prev is not None:
-            nrm = np.linalg.norm(mean)
-            self.hist.append(np.linalg.norm(mean - self.mean_prev) / nrm if nrm > 0 else 0.0)
+            # L2 norms as element-wise sums: a BLAS dot of a long profile grid wakes OpenBLAS's
+            # threads, whose spinning then slows the kernels' threads on a small CPU
+            d = mean - self.mean_prev
+            nrm = float(np.sqrt(np.sum(mean * mean)))
+            self.hist.append(float(np.sqrt(np.sum(d * d))) / nrm if nrm > 0 else 0.0)
             if (len(self.hist) + 1 >= min_chunks and len(self.hist) >= n_stable
                     and all(h < tol for h in self.hist[-n_stable:])):
                 self.converged = True
@@ -448,14 +470,15 @@ class _Member:
 
     def result(self, dt_sample):
         """(mean power (n_s,), samples, motion, amplitude, flange fraction, y mean, mean wear
-        rate (n_s,) or None, mean power per wheelset (n_ws, n_s))."""
+        rate (n_s,) or None, mean power per slot (n_ws, n_s), mean wear rate per slot or None)."""
         total, n = (self.total, self.n_samp) if self.n_samp else (self.carry, self.n_carry)
         y = np.concatenate(self.ys) if self.ys else np.zeros(0)
         motion, amp = classify_motion(np.arange(y.size) * dt_sample, y) if y.size else ("steady", 0.0)
         per = total / max(n, 1)                        # (n_ws, n_q, n_s)
         mean = per.mean(axis=0)
         return (mean[0], int(n), motion, float(amp), self.flange / max(y.size, 1),
-                float(np.mean(y)) if y.size else 0.0, mean[1] if mean.shape[0] > 1 else None, per[:, 0])
+                float(np.mean(y)) if y.size else 0.0, mean[1] if mean.shape[0] > 1 else None, per[:, 0],
+                per[:, 1] if per.shape[1] > 1 else None)
 
 
 def _fold_wheelsets(smp, rows, n_ws):
@@ -474,7 +497,7 @@ def _fold_wheelsets(smp, rows, n_ws):
 
 def _run_members(model, ws_model, n_ws, V, Q, s_grid, *, engine, sim_kw, curve, track, t_transient, t_chunk,
                  dt_sample, t_max, tol, n_stable, min_chunks, tangential, normal, nx, ny, bound, law,
-                 group=None, n_groups=1):
+                 group=None, n_groups=1, sides=False):
     """The chunked run of the members ``Q`` (K, n_state) to their running means.
 
     ``V`` [m/s] one speed or one per member (K,), ``curve`` / ``track`` as for :func:`_stepper`.
@@ -484,7 +507,8 @@ def _run_members(model, ws_model, n_ws, V, Q, s_grid, *, engine, sim_kw, curve, 
     the members' groups (0 .. ``n_groups`` - 1: the cases of :func:`railwear.wear.mean_wear_powers`),
     each with its own history. Returns (members, histories (n_groups lists of the largest
     relative change of the group's members after each chunk it ran), patches per member
-    (K,), timings [s])."""
+    (K,), timings [s]). ``sides``: each member keeps the sums of its two wheels apart, as
+    2 ``n_ws`` slots (wheelset-major: slot 2 ws + w, :func:`_patch_power`)."""
     transient, chunk = _stepper(model, engine, V, sim_kw, curve=curve, track=track)
     K = Q.shape[0]
     Vm = None if np.ndim(V) == 0 else np.asarray(V, dtype=float)
@@ -494,7 +518,8 @@ def _run_members(model, ws_model, n_ws, V, Q, s_grid, *, engine, sim_kw, curve, 
     q = transient(Q, t_transient) if t_transient > 0 else Q.copy()
     timings["ode"] += time.perf_counter() - tic
     n_q = 1 if law is None else 2
-    members = [_Member(s_grid.size, n_q, n_ws) for _ in range(K)]
+    n_sl = 2 * n_ws if sides else n_ws
+    members = [_Member(s_grid.size, n_q, n_sl) for _ in range(K)]
     active = np.arange(K)
     hists = [[] for _ in range(n_groups)]
     n_patch = np.zeros(K, dtype=int)
@@ -513,8 +538,9 @@ def _run_members(model, ws_model, n_ws, V, Q, s_grid, *, engine, sim_kw, curve, 
         smp_w, rows_w = _fold_wheelsets(smp, rows, n_ws)
         Vp = V if Vm is None else np.repeat(Vm[active], n_ws)    # the speed of each row of smp_w
         acc, npt, tm = _patch_power(ws_model, Vp, smp_w, rows_w, 2 * active.size * n_ws, s_grid,
-                                    tangential=tangential, normal=normal, nx=nx, ny=ny, bound=bound, law=law)
-        acc = acc.reshape(active.size, 2, n_ws, n_q, s_grid.size)
+                                    tangential=tangential, normal=normal, nx=nx, ny=ny, bound=bound, law=law,
+                                    sides=sides)
+        acc = acc.reshape(active.size, 2, n_sl, n_q, s_grid.size)
         for k in timings:
             timings[k] += tm.get(k, 0.0)
         loaded = smp["valid"] & (smp["normal_force"] > 0)

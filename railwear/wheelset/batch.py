@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._warp import get_device, warp
+from .._warp import get_device, launch_parts, run_parts, warp
 from ..errors import ConvergenceError, ParameterError
 from .model import SimulationResult
 from ..track import TrackInput
@@ -41,6 +41,10 @@ STATUS = {0: "finished", 1: "left the geometry table (derailment or flange climb
           2: "step size below the minimum", 3: "too many steps", 4: "a wheel without contact",
           5: "non-finite state"}
 _ROWS = 65536          # samples per contact-state launch (bounds the scratch memory)
+#: Least rows (trajectories, contact-state samples) of each part of a CPU launch split over the
+#: cores (``railwear._warp.launch_parts``): every row is independent, so the parts' results are
+#: those of one launch, bit for bit
+_PART_ROWS = {"trajectories": 1, "samples": 512}
 
 
 @dataclass(frozen=True, eq=False)
@@ -375,6 +379,25 @@ class BatchEngine:
         T.on = 1
         return T
 
+    def _part(self, D, T, i0, i1, whole):
+        """The kernel data ``D`` and track data ``T`` of rows ``i0:i1`` of a launch of ``whole``
+        rows (views of their per-row arrays; ``D`` and ``T`` themselves for the whole)."""
+        if i0 == 0 and i1 == whole:
+            return D, T
+        kd = self._kd
+        Dp = kd.WheelsetData()
+        for name in ("prm", "ygrid", "ws", "sl", "vb", "kc", "law", "ct_coef", "ct_strides", "ct_offsets",
+                     "ct_origin", "ct_step", "ct_upper", "kk_lr", "kk_c", "curved"):
+            setattr(Dp, name, getattr(D, name))
+        Dp.work, Dp.err = D.work[i0:i1], D.err[i0:i1]
+        Dp.cv = D.cv[i0:i1] if D.curved else D.cv
+        if not T.on:
+            return Dp, T
+        Tp = kd.TrackData()
+        Tp.coef, Tp.dx, Tp.on = T.coef, T.dx, T.on
+        Tp.idx, Tp.x0 = T.idx[i0:i1], T.x0[i0:i1]
+        return Dp, Tp
+
     def _arr(self, a, dtype=None):
         wp = self._wp
         return wp.array(np.ascontiguousarray(a), dtype=dtype or wp.float64, device=self.device)
@@ -435,12 +458,18 @@ class BatchEngine:
             rows = r1 - r0
             D = self._data(rows, None if cv is None else cv[r0:r1])
             T = self._track(tk[0], None if tk[0] is None else tk[1][r0:r1], None if tk[0] is None else tk[2][r0:r1])
-            out = wp.empty((rows, S, kd.N_CONTACT_FIELDS), dtype=wp.float64, device=self.device)
-            glob = wp.empty((rows, 5), dtype=wp.float64, device=self.device)
-            wp.launch(kd.wheelset_contacts, dim=rows, inputs=[D, T, self._arr(q[r0:r1]), self._arr(V[r0:r1]), out,
-                                                              glob], device=self.device)
-            C[r0:r1] = out.numpy()
-            Gl[r0:r1] = glob.numpy()
+
+            def launch(i0, i1, D=D, T=T, r0=r0, rows=rows):     # rows r0 + i0 .. r0 + i1, into C and Gl
+                Dp, Tp = self._part(D, T, i0, i1, rows)
+                out = wp.empty((i1 - i0, S, kd.N_CONTACT_FIELDS), dtype=wp.float64, device=self.device)
+                glob = wp.empty((i1 - i0, 5), dtype=wp.float64, device=self.device)
+                wp.launch(kd.wheelset_contacts, dim=i1 - i0,
+                          inputs=[Dp, Tp, self._arr(q[r0 + i0:r0 + i1]), self._arr(V[r0 + i0:r0 + i1]), out, glob],
+                          device=self.device)
+                C[r0 + i0:r0 + i1] = out.numpy()
+                Gl[r0 + i0:r0 + i1] = glob.numpy()
+
+            run_parts(launch, launch_parts(rows, self.device, _PART_ROWS["samples"]))
         C = C.reshape(m, 2, K, -1)
         f = lambda k: C[..., int(k)]  # noqa: E731
         return dict(valid=f(kd.C_VALID) > 0, creepages=C[..., int(kd.C_XI):int(kd.C_PHI) + 1].copy(),
@@ -519,11 +548,19 @@ class BatchEngine:
         at = self._arr(atol)
         h_min = 1e-12 * max(abs(t0), abs(t1), 1.0)
         ends = [t1] if chunk is None else list(np.arange(t0 + chunk, t1, chunk)) + [t1]
-        for te in ends:
-            wp.launch(kd.dopri5_advance, dim=n,
-                      inputs=[D, T, V_a, t_a, h_a, q_a, f_a, kout, status, counts, float(te), t1, out_t, out_q,
-                              float(rtol), at, float(max_step), h_min, int(max_steps), float(tab.y[-1]),
-                              float(tab.yaw[-1]), self._dummy], device=dev)
+
+        def advance(i0, i1):
+            # trajectories i0 .. i1 over the whole span (on the CPU the parts run side by side)
+            Dp, Tp = self._part(D, T, i0, i1, n)
+            rows = [a if (i0, i1) == (0, n) else a[i0:i1] for a in (V_a, t_a, h_a, q_a, f_a, kout, status, counts,
+                                                                      out_q)]
+            for te in ends:
+                wp.launch(kd.dopri5_advance, dim=i1 - i0,
+                          inputs=[Dp, Tp, *rows[:8], float(te), t1, out_t, rows[8], float(rtol), at, float(max_step),
+                                  h_min, int(max_steps), float(tab.y[-1]), float(tab.yaw[-1]), self._dummy],
+                          device=dev)
+
+        run_parts(advance, launch_parts(n, dev, _PART_ROWS["trajectories"]))
         Y = out_q.numpy()
         st = status.numpy()
         cnt = counts.numpy()
@@ -552,9 +589,12 @@ class BatchEngine:
                 shape = (n * t_eval.size,) + ((2, self.K) if name not in ("roll", "P_diss", "P_drive") else ())
                 if name in ("creepages", "creep_force"):
                     shape = shape + (3,)
-                full = np.zeros(shape, bool) if name == "valid" else np.full(shape, np.nan)
-                if cs is not None:
-                    full[okf] = cs[name]
+                if cs is not None and cs[name].shape[0] == okf.size:
+                    full = cs[name]                 # every output finite: the contact state as it is
+                else:
+                    full = np.zeros(shape, bool) if name == "valid" else np.full(shape, np.nan)
+                    if cs is not None:
+                        full[okf] = cs[name]
                 kw[name] = full.reshape((n, t_eval.size) + shape[1:])
         return BatchSimulationResult(
             V=V, t=t_eval, states=states, W_drive=Y[..., 4], W_diss=Y[..., 5], status=msgs, t_stop=t_stop,

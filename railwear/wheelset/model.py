@@ -17,7 +17,7 @@ from ..errors import ConvergenceError, GeometryError, ParameterError
 from .irregular import check_track, check_track_range, track_state, track_table
 from .params import GRAVITY, WheelsetParams, _make_law, check_curve, check_speed, check_state, check_time_span
 from .sweep import SweepResult, classify_motion, linear_critical_speed, speed_sweep
-from .table import _DY_CORE, _Y_CORE, MAX_TABLE_NODES, _geometry_table, _lateral_grid, _Table
+from .table import _DY_CORE, _Y_CORE, MAX_TABLE_NODES, _geometry_table, _lateral_grid, _Table, symmetric_grid
 
 __all__ = ["WheelsetModel", "SimulationResult", "SweepResult", "classify_motion"]
 
@@ -136,7 +136,7 @@ class WheelsetModel:
             if not (np.isfinite(val) and val >= 0):
                 raise ParameterError(f"{name} must be >= 0 m, got {val!r}")
         y_grid = _lateral_grid(float(y_max), int(n_y), float(y_core), float(dy_core))
-        yaw_grid = np.linspace(-yaw_max, yaw_max, int(n_yaw))
+        yaw_grid = symmetric_grid(float(yaw_max), int(n_yaw))
         gy, gp, cg = _geometry_table(geometry, y_grid, yaw_grid)
         self.table = _Table(gy, gp, cg, params)
         self.K = self.table.K
@@ -147,6 +147,10 @@ class WheelsetModel:
             wheel = getattr(geometry, "wheel", None)
             if setup is not None and wheel is not None and hasattr(setup, "flange_back_spacing"):
                 e_tape = 0.5 * float(setup.flange_back_spacing) - float(np.min(wheel.y))
+            sides = getattr(geometry, "e_tapes", None)
+            if sides is not None and abs(sides[0] - sides[1]) > 1e-9:
+                raise ParameterError(f"the wheels' tape circles lie at {sides[0]:.6g} and {sides[1]:.6g} m from the "
+                                     "wheelset centre (flange backs of their own); the model takes one: give e_tape")
         self.e_tape = float(e_tape)
         self._sw = np.array([-1.0, 1.0])[None, :, None]   # (1,2,1)
         if r0 is None:
@@ -372,8 +376,8 @@ class WheelsetModel:
             G, mu = p.G, p.mu
             l0, dl, kc = tab.kc_l0, tab.kc_dl, tab.kc_list
             nk = len(kc[0]) - 1
-        Qy = 0.0
-        Qp = 0.0
+        Qyw = [0.0, 0.0]      # per wheel, then left + right (exactly odd under the mirror, as the kernel)
+        Qpw = [0.0, 0.0]
         rows = []
         for k in range(n):
             if Qc[k] <= 1e-9 * Q:
@@ -404,10 +408,12 @@ class WheelsetModel:
                 Fx *= fac
                 Fy *= fac
                 Mz *= fac
-                Qy += Fy * (1.0 - r * roll_y) / c - s * Qc[k] * sn / c
-                Qp += -l * Fx + Mz * c - Fy * r * roll_p / c
+                Qyw[wheel[k]] += Fy * (1.0 - r * roll_y) / c - s * Qc[k] * sn / c
+                Qpw[wheel[k]] += -l * Fx + Mz * c - Fy * r * roll_p / c
             else:
                 rows.append((a, b, N0, xi, eta, sp, s, c, sn, r, l, Qc[k]))
+        Qy = Qyw[0] + Qyw[1]
+        Qp = Qpw[0] + Qpw[1]
         if rows:
             R = np.array(rows)
             Fx, Fy, Mz = self._law(R[:, 0], R[:, 1], R[:, 2], R[:, 3:6])

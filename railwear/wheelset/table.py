@@ -37,6 +37,16 @@ class _Table:
     Uniform in yaw; increasing, possibly non-uniform in y (the fine core
     around the centred position, :func:`_lateral_grid`).
 
+    The interpolation is exactly odd under the mirror when the grid is
+    symmetric (``y[-1 - i] == -y[i]``, an odd number of yaw nodes centred on
+    0, as :func:`_lateral_grid` and :func:`symmetric_grid` make them): the
+    weights of a cell are computed from both of its nodes, ``(y1 - y) / dy``
+    and ``(y - y0) / dy`` (never ``1 - w``), so a mirrored point gets the
+    mirrored weights bit for bit, and the four corners are summed as the two
+    pairs of opposite corners, ``(w00 f00 + w11 f11) + (w01 f01 + w10 f10)``,
+    which the mirror swaps within each pair (exact: addition commutes). A
+    left curve is then the mirror image of a right one bit for bit.
+
     Slots are re-ordered per wheel by decreasing wheel arc length (tread first,
     flange after), so that a slot keeps one physical contact from one grid node
     to the next.  An invalid corner contributes no weight; the gap of a
@@ -63,6 +73,7 @@ class _Table:
         self.dylist = np.diff(y).tolist()
         self.y0, self.dy = y[0], float(np.min(np.diff(y)))
         self.p0, self.dp = yaw[0], yaw[1] - yaw[0]
+        self.pc = 0.5 * (yaw[0] + yaw[-1])             # centre of the yaw grid (0 for a symmetric one)
         valid = np.asarray(cg.valid, bool).reshape(ny, npsi, 2, -1)
         K = valid.shape[-1]
         self.K = K
@@ -100,7 +111,7 @@ class _Table:
         self.kc_list = [row.tolist() for row in self.kc]
         self.roll = np.asarray(cg.roll, float).reshape(ny, npsi)
         self.dz = np.asarray(cg.dz, float).reshape(ny, npsi)
-        roll_y = np.gradient(self.roll, y, axis=0)     # second order on the non-uniform grid
+        roll_y = _gradient_y(self.roll, y)             # second order on the non-uniform grid
         roll_p = np.gradient(self.roll, self.dp, axis=1)
         maxgap = float(slot["gap"][valid].max()) if np.any(valid) else 0.0
         self.gap_big = max(2.0 * maxgap, 1e-4)
@@ -120,18 +131,16 @@ class _Table:
         yl = self.ylist
         yc = min(max(y, yl[0]), yl[-1])
         i = min(max(bisect_right(yl, yc) - 1, 0), ny - 2)
-        v = (min(max(psi, self.yaw[0]), self.yaw[-1]) - self.p0) / self.dp
-        j = min(int(v), npsi - 2)
-        fu = (yc - yl[i]) / self.dylist[i]
-        fv = v - j
-        w00, w01, w10, w11 = (1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv
+        ulo, uhi = (yl[i + 1] - yc) / self.dylist[i], (yc - yl[i]) / self.dylist[i]
+        j, vlo, vhi = _yaw_cell(min(max(psi, self.yaw[0]), self.yaw[-1]), self.pc, self.dp, npsi)
+        w00, w01, w10, w11 = ulo * vlo, ulo * vhi, uhi * vlo, uhi * vhi
         W = self.ws
-        ws = w00 * W[i, j] + w01 * W[i, j + 1] + w10 * W[i + 1, j] + w11 * W[i + 1, j + 1]
+        ws = (w00 * W[i, j] + w11 * W[i + 1, j + 1]) + (w01 * W[i, j + 1] + w10 * W[i + 1, j])
         vb = self.vflat
         v00, v01, v10, v11 = w00 * vb[i, j], w01 * vb[i, j + 1], w10 * vb[i + 1, j], w11 * vb[i + 1, j + 1]
-        wsum = v00 + v01 + v10 + v11
+        wsum = (v00 + v11) + (v01 + v10)
         S = self.flat
-        sl = v00 * S[i, j] + v01 * S[i, j + 1] + v10 * S[i + 1, j] + v11 * S[i + 1, j + 1]
+        sl = (v00 * S[i, j] + v11 * S[i + 1, j + 1]) + (v01 * S[i, j + 1] + v10 * S[i + 1, j])
         sl /= np.where(wsum > 0, wsum, 1.0)
         return ws, sl, wsum
 
@@ -144,19 +153,23 @@ class _Table:
         psi = np.atleast_1d(np.asarray(psi, float))
         ny, npsi = self.y.size, self.yaw.size
         yc = np.clip(y, self.y[0], self.y[-1])
-        v = (np.clip(psi, self.yaw[0], self.yaw[-1]) - self.p0) / self.dp
         i = np.clip(np.searchsorted(self.y, yc, side="right") - 1, 0, ny - 2)
-        j = np.minimum(np.floor(v).astype(np.intp), npsi - 2)
-        fu = (yc - self.y[i]) / (self.y[i + 1] - self.y[i])
-        fv = v - j
-        w = np.stack([(1 - fu) * (1 - fv), (1 - fu) * fv, fu * (1 - fv), fu * fv], axis=1)  # (n,4)
-        ii = np.stack([i, i, i + 1, i + 1], axis=1)
-        jj = np.stack([j, j + 1, j, j + 1], axis=1)
-        ws = np.einsum("nc,ncf->nf", w, self.ws[ii, jj])
+        dy = self.y[i + 1] - self.y[i]
+        ulo, uhi = (self.y[i + 1] - yc) / dy, (yc - self.y[i]) / dy
+        j, vlo, vhi = _yaw_cell(np.clip(psi, self.yaw[0], self.yaw[-1]), self.pc, self.dp, npsi)
+        # corners in the order (00, 11, 01, 10): two pairs of opposite corners (class docstring)
+        w = np.stack([ulo * vlo, uhi * vhi, ulo * vhi, uhi * vlo], axis=1)  # (n,4)
+        ii = np.stack([i, i + 1, i, i + 1], axis=1)
+        jj = np.stack([j, j + 1, j + 1, j], axis=1)
+
+        def pairs(a):  # (a0 + a1) + (a2 + a3) along axis 1
+            return (a[:, 0] + a[:, 1]) + (a[:, 2] + a[:, 3])
+
+        ws = pairs(w[:, :, None] * self.ws[ii, jj])
         val = self.valid[ii, jj]                       # (n,4,2,K)
         wv = w[:, :, None, None] * val                  # (n,4,2,K)
-        wsum = wv.sum(axis=1)                           # (n,2,K)
-        sl = np.einsum("nckw,ncfkw->nfkw", wv, self.sl[ii, jj])
+        wsum = pairs(wv)                                # (n,2,K)
+        sl = pairs(wv[:, :, None] * self.sl[ii, jj])
         safe = np.where(wsum > 0, wsum, 1.0)
         sl = sl / safe[:, None]
         out = {"roll": ws[:, 0], "dz": ws[:, 1], "roll_y": ws[:, 2], "roll_psi": ws[:, 3]}
@@ -189,11 +202,59 @@ _Y_CORE = 5e-4
 _DY_CORE = 2.5e-5
 
 
+def symmetric_grid(x_max, n):
+    """``n`` uniform points over [-x_max, x_max], exactly symmetric: ``x[-1 - i] == -x[i]`` bit for
+    bit (the positive half is ``np.linspace``'s, the negative half its negation; 0 a node when n
+    is odd). A mirrored point then finds the mirrored cell and weights (:class:`_Table`)."""
+    x = np.linspace(-x_max, x_max, int(n))
+    half = x[int(n) // 2:]
+    if int(n) % 2:
+        half[0] = 0.0
+    return np.concatenate([-half[::-1][: int(n) // 2], half])
+
+
+def _gradient_y(f, y):
+    """df/dy along axis 0 on the increasing grid y: second-order central differences
+    (``np.gradient``'s non-uniform formula), first order at the ends, with the two neighbours
+    summed first so that the result is exactly even (odd) for an odd (even) f on a
+    symmetric grid."""
+    f = np.asarray(f, float)
+    out = np.empty_like(f)
+    dx1 = (y[1:-1] - y[:-2])[:, None]
+    dx2 = (y[2:] - y[1:-1])[:, None]
+    a = -dx2 / (dx1 * (dx1 + dx2))
+    b = (dx2 - dx1) / (dx1 * dx2)
+    c = dx1 / (dx2 * (dx1 + dx2))
+    out[1:-1] = (a * f[:-2] + c * f[2:]) + b * f[1:-1]
+    out[0] = (f[1] - f[0]) / (y[1] - y[0])
+    out[-1] = (f[-1] - f[-2]) / (y[-1] - y[-2])
+    return out
+
+
+def _yaw_cell(psi, pc, dp, npsi):
+    """Cell j and weights (1 - t, t) of yaw ``psi`` (scalar or array, inside the grid) on the
+    uniform yaw grid of ``npsi`` nodes, spacing ``dp``, centred on ``pc``. With an odd ``npsi``
+    the centred coordinate u = (psi - pc) / dp is odd in psi, j = floor(u) + (npsi - 1) / 2
+    and the weights ((f + 1) - u, u - f), f = j - (npsi - 1) / 2, swap exactly under psi -> -psi."""
+    u = (psi - pc) / dp
+    if npsi % 2:
+        hm = (npsi - 1) // 2
+        fl = np.clip(np.floor(u), -hm, hm - 1)
+        j = (fl + hm).astype(np.intp) if np.ndim(fl) else int(fl) + hm
+        return j, (fl + 1.0) - u, u - fl
+    v = u + 0.5 * (npsi - 1)
+    j = np.minimum(np.floor(v), npsi - 2)
+    j = j.astype(np.intp) if np.ndim(j) else int(j)
+    t = v - j
+    return j, 1.0 - t, t
+
+
 def _lateral_grid(y_max, n_y, y_core=_Y_CORE, dy_core=_DY_CORE):
     """Lateral table positions [m]: ``n_y`` uniform points over [-y_max, y_max], refined to a
     spacing <= ``dy_core`` inside the innermost coarse nodes at or beyond ``|y| = y_core``
-    (so the coarse and fine parts meet at coarse nodes; 0 is a node of the core)."""
-    y = np.linspace(-y_max, y_max, int(n_y))
+    (so the coarse and fine parts meet at coarse nodes; 0 is a node of the core). The grid is
+    exactly symmetric (:func:`symmetric_grid`)."""
+    y = symmetric_grid(y_max, int(n_y))
     if not dy_core or dy_core <= 0 or y_core <= 0 or (y[1] - y[0]) <= dy_core * (1 + 1e-9):
         return y
     outer = y[np.abs(y) >= y_core * (1 - 1e-9)]
@@ -201,7 +262,7 @@ def _lateral_grid(y_max, n_y, y_core=_Y_CORE, dy_core=_DY_CORE):
         return y
     Y = float(np.min(np.abs(outer)))
     n_half = int(math.ceil(Y / dy_core - 1e-9))
-    core = np.linspace(-Y, Y, 2 * n_half + 1)
+    core = symmetric_grid(Y, 2 * n_half + 1)
     tol = 1e-9 * Y
     return np.concatenate([outer[outer < -Y - tol], core, outer[outer > Y + tol]])
 
