@@ -196,6 +196,27 @@ def _pow2(n):
     return 1 << int(np.ceil(np.log2(max(int(n), 2))))
 
 
+def device_per_patch(a, n, dev):
+    """``a`` broadcast to (n,) as a float64 Warp array on ``dev`` (a per-patch input of the
+    device plans' kernels)."""
+    from ..._warp import warp
+
+    wp = warp()
+    return wp.array(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n,))),
+                    dtype=wp.float64, device=dev)
+
+
+def device_fft_buffers(n, nx, px, py, dev):
+    """The work arrays of the device plans' DC-FFT products (complex as vec2d): the rows of
+    the loaded grid ``ca`` (n, nx, Py) and the transposed spectra ``t``, ``s`` (n, Py, Px)."""
+    from ..._warp import warp
+
+    wp = warp()
+    c2 = wp.vec2d
+    return (wp.zeros((n, nx, py), dtype=c2, device=dev), wp.zeros((n, py, px), dtype=c2, device=dev),
+            wp.zeros((n, py, px), dtype=c2, device=dev))
+
+
 def _device_fft_sizes(nx, ny):
     """Padded transform sizes of :class:`DeviceRollingPlan`: powers of two that hold
     the offsets -nx..nx (plus the field rows -1, nx) and -(ny-1)..ny-1, at least
@@ -258,13 +279,10 @@ class DeviceRollingPlan:
         self._tiles_k = (n, -(-px // tt), -(-py // tt))
 
         def f64(a):
-            return wp.array(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n,))),
-                            dtype=wp.float64, device=dev)
+            return device_per_patch(a, n, dev)
 
         c2 = wp.vec2d
-        self.ca = wp.zeros((n, nx, py), dtype=c2, device=dev)
-        self.t = wp.zeros((n, py, px), dtype=c2, device=dev)
-        self.s = wp.zeros((n, py, px), dtype=c2, device=dev)
+        self.ca, self.t, self.s = device_fft_buffers(n, nx, px, py, dev)
         self.u = wp.zeros((n, py, px), dtype=c2, device=dev)
         self.cb = wp.zeros((n, nx + 2, py), dtype=c2, device=dev)
         self.inv_dx = f64(1.0 / dx)

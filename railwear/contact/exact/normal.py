@@ -21,7 +21,8 @@ import numpy as np
 from ..._warp import get_device, is_cuda, warp
 from ...errors import ContactError, ConvergenceError, ParameterError
 from ..patch import Patch
-from .influence import ConvolutionPlan, DeviceRollingPlan, _pow2, _row_fft_kernel, influence_coefficients
+from .influence import (ConvolutionPlan, DeviceRollingPlan, _pow2, _row_fft_kernel, device_fft_buffers,
+                        device_per_patch, influence_coefficients)
 from .inputs import as_batch, edge_contact, elastic, flag_edge_contact, per_patch
 
 __all__ = ["NormalSolution", "solve_normal", "patch_from_gap", "grid_coords", "DeviceNormalPlan", "NORMAL_BACKENDS"]
@@ -260,13 +261,10 @@ class DeviceNormalPlan:
         self._tiles_inv = (n, -(-py // tt), -(-nx // tt))
 
         def f64(a):
-            return wp.array(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n,))),
-                            dtype=wp.float64, device=dev)
+            return device_per_patch(a, n, dev)
 
         c2 = wp.vec2d
-        self.ca = wp.zeros((n, nx, py), dtype=c2, device=dev)
-        self.t = wp.zeros((n, py, px), dtype=c2, device=dev)
-        self.s = wp.zeros((n, py, px), dtype=c2, device=dev)
+        self.ca, self.t, self.s = device_fft_buffers(n, nx, px, py, dev)
         kpad = wp.zeros((n, px, py), dtype=c2, device=dev)
         wp.launch(kn.normal_influence_pad, dim=(n, px, py), inputs=[f64(dx), f64(dy), f64(G), f64(nu), nx, ny],
                   outputs=[kpad], device=dev)
