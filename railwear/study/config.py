@@ -192,7 +192,7 @@ def _build_schema() -> dict:
             **{k: _spec(Averaging, k, default=avg[k]) for k in ("averaging", "tol", "t_transient", "t_chunk", "dt_sample",
                                                                "t_max")},
             "engine": _spec(Averaging, "engine"),
-            "ensemble": _spec(Averaging, "ensemble", kind="int"),
+            "ensemble": _spec(Averaging, "ensemble", default=avg["ensemble"], kind="int"),
             "seed": _spec(Averaging, "seed"),
         },
         "wear": {

@@ -95,7 +95,10 @@ BUILTIN_RAILS = ("uic60", "60e1", "rail_60e1")
 #: ("converge", tol 0.02 as Averaging's), after a 1 s transient (about 19
 #: flange-hunting periods of 0.053 s at the default speed; from every initial state of the survey
 #: ``benchmarks/attractors.py`` the amplitude settles within 0.55 s), in chunks of
-#: 0.5 s sampled every 1 ms, from a 6 mm lateral offset; at most 10 s.
+#: 0.5 s sampled every 1 ms, from a 6 mm lateral offset; at most 10 s; an ensemble of 4
+#: trajectories (the worn profile of one trajectory moves by 3-6 % of the maximum wear under a
+#: 1e-8 m change of its initial state, as the adaptive wear integrator then takes other steps;
+#: with 4 members two seeds end 0.5 % apart: benchmarks/RESULTS.md, "Reproducibility").
 STUDY_AVERAGING = {
     "averaging": "converge",
     "initial_state": [0.006, 0.0, 0.0, 0.0],
@@ -104,6 +107,7 @@ STUDY_AVERAGING = {
     "t_chunk": 0.5,
     "dt_sample": 0.001,
     "t_max": 10.0,
+    "ensemble": 4,
 }
 
 
