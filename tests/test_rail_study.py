@@ -19,10 +19,46 @@ FAST = dict(study={"distance": 20.0, "wear": "rail"}, wheel={"resample": 1.0}, r
             contact={"nx": 8, "ny": 8}, output={"figures": False, "stage_figures": False})
 
 
+#: the rail operator's evaluations in the run of ``rail_only`` (counted where the integrator calls it)
+RAIL_ONLY_CALLS = []
+
+
 @pytest.fixture(scope="module")
 def rail_only(tmp_path_factory):
+    from railwear.evolution import RailWearOperator
+
     out = tmp_path_factory.mktemp("rail")
-    return run_study(FAST, outdir=out, progress=False, device="cpu")
+    real = RailWearOperator.evaluate
+
+    def evaluate(self, passages, w):
+        RAIL_ONLY_CALLS.append(float(passages))
+        return real(self, passages, w)
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(RailWearOperator, "evaluate", evaluate)
+        return run_study(FAST, outdir=out, progress=False, device="cpu")
+
+
+def test_rail_study_reports_its_steps_and_evaluations(rail_only, capsys):
+    """A rail study alone reports the rail integrator's counters (rail.h5 keeps them): its operator
+    evaluations as counted at the operator, its accepted steps as recorded states, and so does
+    ``railwear run`` for the study found finished (nothing run again)."""
+    from railwear.cli import main
+
+    res, r = rail_only, read_rail_results(rail_only.path)
+    assert res.n_evals == r.n_evals == len(RAIL_ONLY_CALLS) > 0
+    assert res.n_steps == r.n_steps == r.passages.size - 1 > 0    # every accepted step's state is recorded
+    assert res.n_rejected == r.n_rejected >= 0
+    # rk12 (not FSAL): one evaluation at every accepted state but the last (the run ends there), one
+    # stage at the end of every trial step, accepted or rejected
+    assert res.n_evals == res.n_steps + (res.n_steps + res.n_rejected)
+    cfg_path = res.outdir.parent / f"{res.outdir.name}.toml"
+    cfg_path.write_text(load_config(FAST).to_toml())
+    n_calls = len(RAIL_ONLY_CALLS)
+    assert main(["run", str(cfg_path), "--out", str(res.outdir), "--resume", "--no-progress"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("railwear run: rail"))
+    assert (f"{res.n_steps} steps, {res.n_evals} operator evaluations, {res.n_rejected} rejected" in line
+            and len(RAIL_ONLY_CALLS) == n_calls)
 
 
 def test_rail_study_writes_its_result_with_traffic_and_arc_length(rail_only):
@@ -54,6 +90,7 @@ def test_rail_study_folder_rules(rail_only):
         run_study(FAST, outdir=rail_only.outdir, progress=False, device="cpu")
     again = run_study(FAST, outdir=rail_only.outdir, resume=True, progress=False, device="cpu")
     assert again.path == rail_only.path and again.timings == {}           # returned as is, nothing run
+    assert (again.n_steps, again.n_evals) == (rail_only.n_steps, rail_only.n_evals)
     other = {**FAST, "rail": {**FAST["rail"], "mgt": 0.3}}
     with pytest.raises(CheckpointError, match="different config"):
         run_study(other, outdir=rail_only.outdir, resume=True, progress=False, device="cpu")
@@ -112,6 +149,8 @@ def test_rail_study_is_checkpointed_and_resumes_bit_identically(rail_only, tmp_p
     with pytest.raises(CheckpointError, match="different study config"):
         run_study(other, outdir=out, resume=True, progress=False, device="cpu")
     res = run_study(FAST, outdir=out, resume=True, progress=False, device="cpu")
+    # the counters of the whole study, the steps before the interruption included
+    assert (res.n_steps, res.n_evals, res.n_rejected) == (rail_only.n_steps, rail_only.n_evals, rail_only.n_rejected)
     a, b = _datasets(rail_only.path), _datasets(res.path)
     assert a.keys() == b.keys()
     for k in a:
@@ -119,6 +158,78 @@ def test_rail_study_is_checkpointed_and_resumes_bit_identically(rail_only, tmp_p
     assert not ck.exists() and not journal_path(ck).exists()
     with pytest.raises(CheckpointError, match="nothing to resume"):
         run_study(FAST, outdir=tmp_path / "empty", resume=True, progress=False, device="cpu")
+
+
+def test_a_full_disk_in_the_rail_study_says_its_checkpoint_is_valid(rail_only, tmp_path, monkeypatch):
+    """The disk fills during the rail study (the journal's third append fails with ENOSPC, half
+    written), then while its result file is written, then in its final stage (the figures):
+    each time a CheckpointError saying what is left (the checkpoint valid, at which traffic; the
+    result complete) and how to go on, as the wheel study's (test_study_folder.py); resumed, the
+    rail.h5 datasets are the uninterrupted run's, bit for bit."""
+    import errno
+    import os
+
+    import railwear.study.rail_study as rs
+    from test_study_folder import _enospc_after
+
+    ref = read_rail_results(rail_only.path)
+    out = tmp_path / "full"
+    with monkeypatch.context() as m:
+        _enospc_after(m, 2)     # the base (the first step) and two records (steps 2, 3) are written
+        with pytest.raises(CheckpointError, match="rail study's checkpoint .* disk is full") as exc:
+            run_study(FAST, outdir=out, progress=False, device="cpu")
+    msg = str(exc.value)
+    at = f"at {ref.passages[3]:.6g} of {ref.passages[-1]:.6g} axle passages ({ref.mgt[3]:.6g} Mt)"
+    assert f"rail_checkpoint.h5 is valid, {at}" in msg, msg
+    assert "resume with --resume (resume=True) after freeing space" in msg
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    with monkeypatch.context() as m:
+        m.setattr(rs, "_write", full)
+        with pytest.raises(CheckpointError, match=r"rail study's result file .* disk is full.*valid, at "
+                                                  f"{ref.passages[-1]:.6g} of .*--resume"):
+            run_study(FAST, outdir=out, resume=True, progress=False, device="cpu")
+    with pytest.raises(CheckpointError, match=r"final stage.*disk is full.*rail\.h5 is complete.*--resume"):
+        run_study(FAST, outdir=out, resume=True, progress=False, device="cpu", finalize=full)
+    res = run_study(FAST, outdir=out, resume=True, progress=False, device="cpu", finalize=lambda r: None)
+    a, b = _datasets(rail_only.path), _datasets(res.path)
+    assert a.keys() == b.keys() and all(a[k].tobytes() == b[k].tobytes() for k in a)
+    assert (res.n_steps, res.n_evals) == (rail_only.n_steps, rail_only.n_evals)
+    assert not (out / rs.RAIL_CHECKPOINT_NAME).exists()
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "SIGXFSZ"), reason="no file-size limits (RLIMIT_FSIZE) here")
+def test_a_file_size_limit_in_the_rail_study_says_its_checkpoint_is_valid(rail_only, tmp_path):
+    """``railwear run`` of the rail study under ``ulimit -f`` (RLIMIT_FSIZE, 48 KiB: the checkpoint's
+    base (about 41 KB) and rail.h5 (23 KB) fit, its journal (12 KB a record) outgrows it at the
+    fourth record): EFBIG from a real write, exit 1 with a railwear error saying the checkpoint
+    is valid; resumed without the limit, the datasets are the uninterrupted run's. The Warp
+    kernels are compiled already (the fixture's run in this process, the same cache)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    cfg_path = tmp_path / "rail.toml"
+    cfg_path.write_text(load_config(FAST).to_toml())
+    out = tmp_path / "limited"
+    script = textwrap.dedent("""
+        import resource, sys
+        from railwear.cli import main
+        resource.setrlimit(resource.RLIMIT_FSIZE, (48 * 1024, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+        sys.exit(main(["run", sys.argv[1], "--out", sys.argv[2], "--no-progress"]))
+    """)
+    p = subprocess.run([sys.executable, "-c", script, str(cfg_path), str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 1, p.stderr[-3000:]
+    assert "Traceback" not in p.stderr and "file-size limit" in p.stderr, p.stderr[-3000:]
+    ref = read_rail_results(rail_only.path)
+    assert (f"rail_checkpoint.h5 is valid, at {ref.passages[4]:.6g} of" in p.stderr
+            and "--resume" in p.stderr), p.stderr[-3000:]
+    res = run_study(FAST, outdir=out, resume=True, progress=False, device="cpu")
+    a, b = _datasets(rail_only.path), _datasets(res.path)
+    assert a.keys() == b.keys() and all(a[k].tobytes() == b[k].tobytes() for k in a)
 
 
 def test_rail_figures_are_drawn(rail_only, tmp_path):

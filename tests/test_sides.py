@@ -177,7 +177,7 @@ def test_left_curve_is_the_mirrored_right_curve_bit_for_bit():
 FAST = dict(study={"distance": 20.0, "wheels": "each"}, wheel={"resample": 1.0},
             geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
             dynamics={"averaging": "fixed", "t_transient": 0.3, "t_chunk": 0.15, "t_max": 0.3,
-                      "initial_state": [0.0, 0.0, 0.0, 0.0]},
+                      "initial_state": [0.0, 0.0, 0.0, 0.0], "ensemble": 0},
             contact={"nx": 8, "ny": 8})
 CURVE = {"radius": 250.0, "direction": "right", "speed": 90.0}
 
@@ -251,21 +251,47 @@ def test_bad_side_configs_raise(change, key):
         load_config(change)
 
 
-def test_each_study_writes_both_wheels(tmp_path):
-    """A one-step study with study.wheels = 'each' in the right curve: study.h5 holds both wheels'
-    depths and powers (history/w_sides, wheel 0 left) and their mean as history/w; the outer wheel
-    wore more at its flange root; the measures per side."""
+#: the 'each' study in the right curve: three heun steps of 20 km (seven evaluations)
+EACH_STUDY = {**FAST, "study": {"distance": 60.0, "wheels": "each"}, "case": [CURVE],
+              "output": {"stage_figures": False}, "integrator": {"method": "heun", "step": 20.0,
+                                                                 "max_depth_per_step": 1.0}}
+
+
+def _run_quietly(cfg, out, **kw):
     import warnings
 
-    import h5py
+    from railwear.study import run_study
 
-    from railwear.study import load_config, read_results, run_study
-
-    cfg = load_config({**FAST, "case": [CURVE], "output": {"stage_figures": False},
-                       "integrator": {"method": "heun", "step": 20.0, "max_depth_per_step": 1.0}})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")     # the short window's averaging warnings
-        res = run_study(cfg, outdir=tmp_path, progress=False, device="cpu")
+        return run_study(cfg, outdir=out, progress=False, device="cpu", **kw)
+
+
+@pytest.fixture(scope="module")
+def each_cfg(tmp_path_factory):
+    """EACH_STUDY with a new left wheel of its own (wheel.left: S1002 from a file, mm to 1e-9 mm)."""
+    from railwear.study import load_config
+
+    left = tmp_path_factory.mktemp("wheels") / "s1002_left.csv"
+    profiles.save(profiles.s1002(), left)
+    return load_config({**EACH_STUDY, "wheel": {**FAST["wheel"], "left": str(left)}})
+
+
+@pytest.fixture(scope="module")
+def each_run(each_cfg, tmp_path_factory):
+    return _run_quietly(each_cfg, tmp_path_factory.mktemp("each"))
+
+
+def test_each_study_writes_both_wheels(each_run):
+    """A three-step study with study.wheels = 'each' in the right curve: study.h5 holds both wheels'
+    depths, powers and energies (history/w_sides, energy_sides, wheel 0 left) and their means as
+    history/w and energy; the outer wheel wore more at its flange root; the measures per side; both
+    new wheels (wheel.left of its own) among the reference profiles."""
+    import h5py
+
+    from railwear.study import read_results
+
+    res = each_run
     r = read_results(res.path)
     n = r["s"].size
     with h5py.File(res.path) as f:
@@ -273,8 +299,64 @@ def test_each_study_writes_both_wheels(tmp_path):
         assert [f["history/w_sides"].dims[i][0].name for i in range(3)] == ["/history/distance", "/wheel",
                                                                              "/history/s"]
         assert f["history/power_sides"].shape == ws.shape
+        assert [f["energy_sides"].dims[i][0].name for i in range(2)] == ["/wheel", "/s"]
+        es = f["energy_sides"][...]
         assert "flange_thickness_left" in f["history/info"] and "flange_thickness_right" in f["history/info"]
-    assert ws.shape == (2, 2, n) and r["w"].shape == (2, n)
+        assert f["reference/wheel_left_y"].shape == f["reference/wheel_y"].shape == (n,)
+    assert ws.shape == (4, 2, n) and r["w"].shape == (4, n) and es.shape == (2, n) and r["energy"].shape == (n,)
     np.testing.assert_allclose(r["w"][-1], 0.5 * (ws[-1, 0] + ws[-1, 1]), rtol=1e-15, atol=0)
+    np.testing.assert_allclose(r["energy"], 0.5 * (es[0] + es[1]), rtol=1e-15, atol=0)
     root = np.asarray(r["reference"]["wheel_y"]) < -0.008
     assert ws[-1, 0][root].max() > 10 * max(ws[-1, 1][root].max(), 1e-12)
+    assert res.n_steps == 3 and res.n_evals == 7
+
+
+def _datasets(path):
+    """{name: array} of every dataset of an HDF5 file."""
+    import h5py
+
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
+def test_each_study_is_checkpointed_and_resumes_bit_identically(each_cfg, each_run, tmp_path, monkeypatch):
+    """The 'each' study interrupted (as a Ctrl-C would) at its 6th operator evaluation, inside its
+    third step: the checkpoint (base file after the first step, one journal record for the second)
+    holds both wheels' states (2 n); resumed, the run ends with study.h5 datasets bit-identical to
+    the uninterrupted run's (CPU: every stage is deterministic)."""
+    from railwear.evolution import CollectiveOperator
+    from railwear.study import CHECKPOINT_NAME, journal_path, read_results
+    from railwear.study.checkpoint import load_checkpoint
+
+    cfg = each_cfg
+    real, count = CollectiveOperator.evaluate, [0]
+
+    def evaluate(self, d, w):
+        if count[0] >= 5:
+            raise KeyboardInterrupt("interrupted by the test")
+        count[0] += 1
+        return real(self, d, w)
+
+    out = tmp_path / "interrupted"
+    with monkeypatch.context() as m:
+        m.setattr(CollectiveOperator, "evaluate", evaluate)
+        with pytest.raises(KeyboardInterrupt):
+            _run_quietly(cfg, out)
+    ck = out / CHECKPOINT_NAME
+    assert ck.exists() and journal_path(ck).stat().st_size > 0
+    ref = read_results(each_run.path)
+    n = ref["s"].size
+    state, hist = load_checkpoint(ck, cfg)
+    assert state.distance == 40e3 and state.w.shape == (2 * n,) and hist.energy.shape == (2 * n,)
+    assert [w.shape for w in hist.w] == [(2 * n,)] * 2 and "wheel_left_y" in hist.reference
+    sides = _datasets(each_run.path)["history/w_sides"]   # the states at 0 and 20 km, both wheels, as recorded
+    np.testing.assert_array_equal(np.reshape(hist.w, (2, 2, n)), sides[:2])
+    assert _datasets(ck)["history/w_sides"].shape == (1, 2, n)   # the base file (the journal adds the rest)
+    res = _run_quietly(cfg, out, resume=True)
+    assert res.n_evals == each_run.n_evals and not ck.exists()
+    a, b = _datasets(each_run.path), _datasets(res.path)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].shape == b[k].shape and a[k].tobytes() == b[k].tobytes(), f"{k} differs"

@@ -107,7 +107,7 @@ def run(args) -> int:
         rr = res.read_rail()
         print(f"railwear run: rail {rr.mgt[-1]:.3g} Mt, max rail wear {np.max(rr.w[-1]) * 1e3:.3f} mm, head loss "
               f"{rr.head_loss[-1] * 1e3:.3f} mm, gauge-face wear {rr.gauge_face_wear[-1] * 1e3:.3f} mm, "
-              f"{len(rr.mgt) - 1} steps")
+              f"{rr.n_steps} steps, {rr.n_evals} operator evaluations, {rr.n_rejected} rejected")
         print(f"results: {res.rail_path}")
     for f in figures:
         print(f"figure:  {f}")

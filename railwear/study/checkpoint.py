@@ -14,6 +14,8 @@ record can be torn: other damage is a :class:`railwear.CheckpointError`.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import hashlib
 import io
 import json
@@ -28,7 +30,7 @@ from ..evolution import Evaluation, IntegratorState
 from .reading import _read_base
 from .results import EVALUATION_FIELDS, History, _collect, _state_arrays, append_bytes, write_results
 
-__all__ = ["Checkpoint", "load_checkpoint", "journal_path"]
+__all__ = ["Checkpoint", "load_checkpoint", "journal_path", "failed_writes", "DISK_FULL"]
 
 #: a journal record: magic, payload length (little-endian uint64), payload (an ``.npz`` archive), SHA-256 of it
 _JMAGIC = b"RWJ1"
@@ -77,8 +79,9 @@ def _state_history(path, attrs, data, *, s=None):
         hist.contact_y = data.get("history/contact_y")
         n_rec = data["history/distance"].size
         hist.distance = [float(x) for x in data["history/distance"]]
-        hist.w = [np.array(r) for r in data["history/w"]]
-        hist.power = [np.array(r) for r in data["history/power"]]
+        for name in ("w", "power"):  # study.wheels = "each": the state holds both wheels (history/<name>_sides)
+            rows = np.asarray(data.get(f"history/{name}_sides", data[f"history/{name}"]))
+            setattr(hist, name, [np.array(r) for r in rows.reshape(n_rec, -1)])
         hist.n_evals = [int(x) for x in data["history/n_evals"]]
         infos = {k.rsplit("/", 1)[1]: v for k, v in data.items() if k.startswith("history/info/")}
         hist.info = [{k: np.array(v[i]) for k, v in infos.items()} for i in range(n_rec)]
@@ -86,7 +89,7 @@ def _state_history(path, attrs, data, *, s=None):
         hist.err = [float(x) for x in data["steps/err"]]
         hist.rejected = [int(x) for x in data["steps/rejected"]]
         hist.step_distance = [float(x) for x in data["steps/distance"]]
-        e = data["energy"]
+        e = np.asarray(data.get("energy_sides", data["energy"])).reshape(-1)  # "each": both wheels' energy
         hist.energy = None if np.all(np.isnan(e)) else np.array(e)
         hist.messages = json.loads(attrs.get("messages_json", "[]"))
         if "evaluations/distance" in data:  # absent from files of earlier versions
@@ -306,3 +309,45 @@ class Checkpoint:
         for p in (self.path, self.journal):
             if p.exists():
                 p.unlink()
+
+
+#: the failed writes that freeing space (or raising a limit) cures, in words
+DISK_FULL = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exceeded",
+             errno.EFBIG: "a file would exceed the file-size limit (ulimit -f)"}
+
+
+def _km(distance) -> str:
+    return f"{float(distance) / 1e3:.6g} km"
+
+
+@contextlib.contextmanager
+def failed_writes(out, ckpt, what, *, done=None, at=_km):
+    """Turn a failed write inside the block (full disk, quota, file-size limit, ...) into a
+    :class:`railwear.CheckpointError` saying what the folder ``out`` is left with.
+
+    ``what``: what was being written, in words. ``done``: the name of the study's complete
+    result file when the block is its final stage (the study is computed), else None: then
+    the message says whether the checkpoint ``ckpt`` is valid and where it stands
+    (``at(distance)`` in words; default km of running distance) and how to go on. An
+    OSError that is not a failed write (no errno; an alarm's TimeoutError, an
+    InterruptedError) passes unchanged.
+    """
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno is None or isinstance(exc, (TimeoutError, InterruptedError)):
+            raise  # not a failed write (an alarm's TimeoutError is an OSError too)
+        from .reading import read_results  # (reading reads checkpoints with this module)
+
+        ckpt = pathlib.Path(ckpt)
+        reason = DISK_FULL.get(exc.errno, exc.strerror or str(exc))
+        fix = "freeing space" if exc.errno in DISK_FULL else "fixing this"
+        msg = f"writing {what} into {out} failed: {reason} ({exc})"
+        try:
+            r = read_results(ckpt)
+            left = (f"the study is computed, its result file {done} is complete" if done else
+                    f"the checkpoint {ckpt.name} is valid, at {at(float(r.state['distance']))}")
+            msg += f"; {left}: resume with --resume (resume=True) after {fix}"
+        except CheckpointError:
+            msg += f"; no valid checkpoint is left: run again after {fix}"
+        raise CheckpointError(msg) from exc

@@ -412,6 +412,8 @@ def averaging_of(values) -> Averaging:
                                                               "dt_sample", "t_max")}
     kw.update({k: c[k] for k in _PATCH_KEYS if c.get(k) is not None})
     kw.update({k: dyn[k] for k in ("engine", "ensemble", "seed") if dyn.get(k) is not None})
+    if kw.get("ensemble") == 0:                    # 0: one trajectory from initial_state (TOML has no None)
+        del kw["ensemble"]
     return Averaging(initial_state=tuple(dyn["initial_state"]), **kw)
 
 

@@ -12,8 +12,9 @@ The result is ``rail.h5`` in the output folder: the traffic axes ``passages`` an
 [Mt] and the rail's arc length ``s`` [m] as HDF5 dimension scales (so that
 ``xarray.open_dataset(path, engine="h5netcdf")`` gives them as coordinates), the wear depth
 ``w`` (passages, s) [m], the head height loss and gauge-face wear per state [m], the
-frictional energy per unit rail area over the traffic [J/m^2], the new rail's points and the
-population's labels. :func:`read_rail_results` reads it back.
+frictional energy per unit rail area over the traffic [J/m^2], the new rail's points, the
+population's labels and the integrator's counters (attributes ``n_steps``, ``n_evals``,
+``n_rejected``). :func:`read_rail_results` reads it back.
 
 With ``[[case]]`` tables the passages are those of the cases, each case's weight its share
 of the axle passages: the traffic of one rail site (the cases share its curve; they differ in
@@ -24,13 +25,16 @@ one concept for both): after every accepted step it commits ``rail_checkpoint.h5
 the study result layout whose "distance" counts axle passages, plus its journal) in the output
 folder; a resumed run continues from it and ends with the same ``rail.h5`` datasets as an
 uninterrupted run (bit-identical on the CPU). The checkpoint is removed only after the run's
-final stage (the figures). :func:`rail_folder` applies the folder rules of the wheel study to
+final stage (the figures). A failed write (full disk, file-size limit) raises a
+:class:`railwear.CheckpointError` saying whether the checkpoint left is valid and at which
+traffic (:func:`railwear.study.checkpoint.failed_writes`, the wheel study's). :func:`rail_folder` applies the folder rules of the wheel study to
 the rail study's files (a checkpoint or result is continued with ``resume``, discarded with
 ``overwrite``, else refused; one of another config is refused).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import pathlib
 import time
@@ -41,7 +45,7 @@ import numpy as np
 
 from ..errors import CheckpointError, ConfigError, StepSizeError
 from ..evolution import PASSAGES, RailWearOperator, make_integrator, mgt_per_passage, rail_study_result
-from .checkpoint import Checkpoint, journal_path, load_checkpoint
+from .checkpoint import Checkpoint, failed_writes, journal_path, load_checkpoint
 from .config import StudyConfig, averaging_of
 from .results import History, atomic_write_bytes
 
@@ -100,6 +104,8 @@ class RailResults:
     speed : running speed [m/s]
     config : the study config as TOML text
     config_digest : the config's digest (:attr:`railwear.study.StudyConfig.digest`)
+    n_steps, n_evals, n_rejected : accepted steps, operator evaluations and rejected trial steps of the
+        study (a resumed one's counted from its start; None in files of earlier versions)
     """
 
     passages: np.ndarray
@@ -115,6 +121,9 @@ class RailResults:
     speed: float
     config: str
     config_digest: str = ""
+    n_steps: int | None = None
+    n_evals: int | None = None
+    n_rejected: int | None = None
 
     def worn_rail(self, i=-1):
         """The worn rail of recorded state ``i`` (a :class:`railwear.profiles.Profile`)."""
@@ -124,7 +133,11 @@ class RailResults:
         return new.offset(np.asarray(self.w[i], float))
 
 
-def _write(path, res, cfg, rail, labels, V, wall):
+#: the integrator's counters a rail result file keeps (attributes of ``rail.h5``)
+_COUNTS = ("n_steps", "n_evals", "n_rejected")
+
+
+def _write(path, res, cfg, rail, labels, V, wall, state):
     import io
 
     import h5py
@@ -137,6 +150,8 @@ def _write(path, res, cfg, rail, labels, V, wall):
         f.attrs["config_digest"] = cfg.digest
         f.attrs["wall_time_s"] = float(wall)
         f.attrs["wheels"] = json.dumps(list(labels))
+        for k in _COUNTS:
+            f.attrs[k] = int(getattr(state, k))
         for name, v, unit, doc in (
                 ("passages", res.passages, "1", "axle passages"),
                 ("s", res.s, "m", "arc length on the new rail profile")):
@@ -179,7 +194,8 @@ def read_rail_results(path) -> RailResults:
                                energy=get("energy"), rail_y=get("reference/rail_y"), rail_z=get("reference/rail_z"),
                                wheels=json.loads(f.attrs.get("wheels", "[]")), speed=float(f.attrs["speed_m_s"]),
                                config=str(f.attrs.get("config_toml", "")),
-                               config_digest=str(f.attrs.get("config_digest", "")))
+                               config_digest=str(f.attrs.get("config_digest", "")),
+                               **{k: int(f.attrs[k]) if k in f.attrs else None for k in _COUNTS})
     except (OSError, KeyError) as exc:
         raise CheckpointError(f"{path} cannot be read as a rail study result file ({exc})") from exc
 
@@ -316,8 +332,12 @@ def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_re
     op, labels = rail_operator(cfg, device=device, wheel_result=wheel_result)
     n_total, per = _traffic(cfg)
     integ = rail_integrator(cfg, n_total)
+    # a failed write (full disk, file-size limit) says whether the checkpoint is valid, as the wheel study's
+    disk = functools.partial(failed_writes, out, ckpt,
+                             at=lambda n: f"{n:.6g} of {n_total:.6g} axle passages ({n * per:.6g} Mt)")
     if resume and ckpt.exists():
-        checkpoint, state, hist = Checkpoint.open(ckpt, cfg, s=op.s)
+        with disk("the rail study's checkpoint"):
+            checkpoint, state, hist = Checkpoint.open(ckpt, cfg, s=op.s)
     else:
         checkpoint = Checkpoint(ckpt, cfg)
         state = integ.initial_state(np.zeros_like(op.s))
@@ -342,11 +362,13 @@ def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_re
             try:
                 step = integ.step(op, state, n_total)
             except StepSizeError as exc:
-                checkpoint.commit(hist, state)
+                with disk("the rail study's checkpoint"):
+                    checkpoint.commit(hist, state)
                 raise StepSizeError(f"{exc} (checkpoint of the last accepted state: {ckpt})") from exc
             hist.add_step(step)
             state = step.state
-            checkpoint.commit(hist, state)
+            with disk("the rail study's checkpoint"):
+                checkpoint.commit(hist, state)
             if bar is not None:
                 bar.update(step.h * per)
                 bar.set_postfix_str(f"step {step.h:.3g} {integ.variable.unit}, max wear {np.max(state.w) * 1e3:.3f} mm")
@@ -354,5 +376,6 @@ def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_re
         if bar is not None:
             bar.close()
     res = rail_study_result(op, hist.distance, hist.w, hist.energy)
-    _write(path, res, cfg, op.rail, labels, op.V, time.perf_counter() - t0)
+    with disk("the rail study's result file"):
+        _write(path, res, cfg, op.rail, labels, op.V, time.perf_counter() - t0, state)
     return path

@@ -7,10 +7,13 @@ is readable with h5py alone)::
                                 config_toml, config_json, config_digest, complete (bool),
                                 checksum (SHA-256 of all datasets), summary values
     /reference/s         (n,)  arc length of the reference (new) wheel profile [m]
-    /reference/wheel_y, wheel_z, rail_y, rail_z    profiles [m] (when known)
+    /reference/wheel_y, wheel_z, rail_y, rail_z    profiles [m] (when known; wheel_left_y, wheel_left_z: a
+                         new left wheel of its own, wheel.left)
     /history/distance    (n_rec,)     running distance of each recorded state [m]
     /history/w           (n_rec, n)   normal wear depth on the reference grid [m]
     /history/power       (n_rec, n)   time-mean frictional power density [W/m^2]
+    /history/w_sides, /history/power_sides (n_rec, 2, n)  study.wheels = "each": each wheel's (0 left,
+                         1 right; history/w and history/power are their mean), /energy_sides (2, n) likewise
     /history/n_evals     (n_rec,)     operator evaluations so far
     /history/info/<key>  (n_rec, ...) diagnostics: conicity [-], contact_s [m] (n_rec, n_y, 2), the EN 15313
                          wheel measures of the worn profile (flange_thickness S_d, flange_height S_h,
@@ -140,6 +143,10 @@ _UNITS = {
     "reference/s": ("m", "arc length of the reference (new) wheel profile"),
     "reference/wheel_y": ("m", "reference wheel profile, lateral coordinate (wheel frame)"),
     "reference/wheel_z": ("m", "reference wheel profile, radius increase (wheel frame)"),
+    "reference/wheel_left_y": ("m", "reference left wheel profile (wheel.left, study.wheels = 'each'), lateral "
+                                    "coordinate (right-hand wheel frame)"),
+    "reference/wheel_left_z": ("m", "reference left wheel profile (wheel.left, study.wheels = 'each'), radius "
+                                    "increase (right-hand wheel frame)"),
     "reference/rail_y": ("m", "rail profile, lateral coordinate (rail frame, before the rail inclination)"),
     "reference/rail_z": ("m", "rail profile, height (rail frame, before the rail inclination)"),
     "history/distance": ("m", "running distance of each recorded state"),
@@ -156,6 +163,8 @@ _UNITS = {
     "steps/rejected": ("1", "rejected trial steps before each accepted step"),
     "steps/distance": ("m", "running distance at the end of each accepted step"),
     "energy": ("J/m^2", "frictional energy dissipated per unit wheel-surface area"),
+    "energy_sides": ("J/m^2", "study.wheels = 'each': each wheel's dissipated frictional energy per unit "
+                              "wheel-surface area (wheel 0 left, 1 right; /energy is their mean)"),
     "evaluations/distance": ("m", "running distance of each wear-speed operator evaluation (evaluation order)"),
     "evaluations/role": ("1", "0: the evaluation at an accepted state (recorded in history/*), 1: a stage of an "
                               "accepted step, 2: a stage of a rejected trial step, -1: not known"),
@@ -267,7 +276,7 @@ class History:
         ev = state.f0
         self.distance.append(float(state.distance))
         self.w.append(np.array(state.w, dtype=np.float64))
-        p = ev.power if (ev is not None and ev.power is not None) else np.full(self.s.shape, np.nan)
+        p = ev.power if (ev is not None and ev.power is not None) else np.full(np.shape(state.w), np.nan)
         self.power.append(np.array(p, dtype=np.float64))
         self.n_evals.append(int(state.n_evals))
         info = {}
@@ -383,8 +392,11 @@ def _collect(hist: History, state, cfg):
     data["steps/err"] = np.asarray(hist.err, dtype=np.float64)
     data["steps/rejected"] = np.asarray(hist.rejected, dtype=np.int64)
     data["steps/distance"] = np.asarray(hist.step_distance, dtype=np.float64)
-    data["energy"] = (np.asarray(hist.energy, dtype=np.float64) if hist.energy is not None
-                      else np.full(n, np.nan))
+    e = np.asarray(hist.energy, dtype=np.float64) if hist.energy is not None else np.full(n, np.nan)
+    if e.shape == (2 * n,):   # study.wheels = "each": both wheels; their mean as /energy
+        data["energy_sides"] = e.reshape(2, n)
+        e = mean_sides(e, n)
+    data["energy"] = e
     if hist.evaluations:
         cols = np.asarray(hist.evaluations, dtype=np.float64).reshape(-1, len(EVALUATION_FIELDS))
         for j, k in enumerate(EVALUATION_FIELDS):
@@ -423,7 +435,9 @@ def _axes(k, ndim) -> tuple:
             "history/w_sides": ("history/distance", "wheel", "history/s"),
             "history/power_sides": ("history/distance", "wheel", "history/s"),
             "reference/wheel_y": ("reference/s",), "reference/wheel_z": ("reference/s",),
-            "reference/rail_y": ("rail_point",), "reference/rail_z": ("rail_point",), "energy": ("s",)}.get(k)
+            "reference/wheel_left_y": ("reference/s",), "reference/wheel_left_z": ("reference/s",),
+            "reference/rail_y": ("rail_point",), "reference/rail_z": ("rail_point",), "energy": ("s",),
+            "energy_sides": ("wheel", "s")}.get(k)
     if want is None and group in rows:
         if name in ("contact_s", "rolling_radius_difference"):
             extra = ("history/contact_y", "wheel")

@@ -35,8 +35,6 @@ result (and figures). A failed write (full disk, file-size limit) raises a
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import functools
 import json
 import os
@@ -51,7 +49,7 @@ import numpy as np
 from ..errors import CheckpointError, ConfigError, RailwearWarning, StepSizeError
 from ..evolution import cell_weights, mean_sides, worn_volume
 from .build import build_integrator, build_operator
-from .checkpoint import Checkpoint, journal_path, load_checkpoint
+from .checkpoint import Checkpoint, failed_writes, journal_path, load_checkpoint
 from .config import load_config
 from .folder import clean_temp_files, folder_lock, output_folder
 from .rail_study import (RAIL_CHECKPOINT_NAME, RAIL_RESULT_NAME, RailResults, rail_folder, read_rail_results,
@@ -126,11 +124,13 @@ class StudyResult:
     outdir : pathlib.Path
         The output folder.
     distance : float
-        Final running distance [m].
+        Final running distance [m] (0 for a rail study alone: its traffic is in ``rail.h5``).
     max_wear : float
-        Largest wear depth of the final profile [m].
+        Largest wear depth of the final profile [m] (of the rail for a rail study alone).
     n_steps, n_evals, n_rejected : int
-        Accepted steps, operator evaluations and rejected trial steps.
+        Accepted steps, operator evaluations and rejected trial steps (of the wheel study; of
+        the rail study for a rail study alone, whose counters ``rail.h5`` keeps), counted from
+        the study's start (a resumed study's included).
     wall_time : float
         Wall time of the call [s].
     timings : dict
@@ -174,6 +174,9 @@ def _reference_arrays(op):
     rail = rail[1] if isinstance(rail, tuple) else rail    # rails of their own: the right one
     if wheel is not None:
         ref["wheel_y"], ref["wheel_z"] = wheel.y, wheel.z
+        left = (getattr(op, "new_wheels", None) or (wheel,))[0]
+        if left is not wheel:   # study.wheels = "each" with a new left wheel of its own
+            ref["wheel_left_y"], ref["wheel_left_z"] = left.y, left.z
     if rail is not None:
         ref["rail_y"], ref["rail_z"] = rail.y, rail.z
     return ref
@@ -380,11 +383,17 @@ def _run_rail_only(cfg, out, resume, overwrite, device, progress, finalize, t_st
     if not done:
         run_rail_part(cfg, out, device=device, progress=progress, resume=mode == "resume")
     r = read_rail_results(path)
+    if r.n_evals is None:   # a result file of an earlier version, which did not keep the counters
+        raise CheckpointError(f"{path} does not record its steps and operator evaluations (a file of an earlier "
+                              "version): run with --overwrite (overwrite=True) to compute it again")
     res = StudyResult(path=path, outdir=out, distance=0.0, max_wear=float(np.max(r.w[-1])) if r.w.size else 0.0,
-                      n_steps=len(r.mgt) - 1, n_evals=0, n_rejected=0, wall_time=time.perf_counter() - t_start,
+                      n_steps=r.n_steps, n_evals=r.n_evals, n_rejected=r.n_rejected,
+                      wall_time=time.perf_counter() - t_start,
                       timings={} if done else {"wall_total_s": time.perf_counter() - t_start}, rail_path=path)
     if finalize is not None and not done:
-        finalize(res)
+        with failed_writes(out, out / RAIL_CHECKPOINT_NAME, "the final stage's files (figures)",
+                           done=RAIL_RESULT_NAME):
+            finalize(res)
     remove_rail_checkpoint(out)  # after the final stage: a run killed in it is resumed there
     return res
 
@@ -427,10 +436,7 @@ def _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_h
     s = np.asarray(op.s, dtype=np.float64)
     n_state = int(getattr(op, "n_state", s.size))   # 2 n with study.wheels = "each": both wheels' depths
     integ = build_integrator(cfg, s)
-    disk = functools.partial(_disk, out, ckpt)
-    if resume and n_state != s.size:
-        raise ConfigError("study.wheels = 'each': a study whose wheels wear on their own grids cannot be resumed "
-                          "yet; run it again without resume (overwrite=True)")
+    disk = functools.partial(failed_writes, out, ckpt)
     if resume:
         with disk("the checkpoint"):
             checkpoint, state, hist = Checkpoint.open(ckpt, cfg, s=s)
@@ -497,7 +503,7 @@ def _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_h
                       n_steps=summary["n_steps"], n_evals=summary["n_evals"], n_rejected=summary["n_rejected"],
                       wall_time=wall, timings=timings)
     if finalize is not None:
-        with disk("the final stage's files (figures)", done=True):
+        with disk("the final stage's files (figures)", done=RESULT_NAME):
             finalize(res)
     checkpoint.remove()  # the complete result file holds the final state: the run is complete
     return res
@@ -537,31 +543,6 @@ def _fresh_start(out, ckpt, result_path, cfg, D, overwrite):
                               + both.format("returns it as it is", "runs it again"))
     raise CheckpointError(f"{out} holds the result of another study: --overwrite (overwrite=True) replaces "
                           f"it{elsewhere}")
-
-
-_DISK_FULL = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exceeded",
-              errno.EFBIG: "a file would exceed the file-size limit (ulimit -f)"}
-
-
-@contextlib.contextmanager
-def _disk(out, ckpt, what, done=False):
-    """Turn a failed write (full disk, quota, file-size limit, ...) into a CheckpointError saying what is left."""
-    try:
-        yield
-    except OSError as exc:
-        if exc.errno is None or isinstance(exc, (TimeoutError, InterruptedError)):
-            raise  # not a failed write (an alarm's TimeoutError is an OSError too)
-        reason = _DISK_FULL.get(exc.errno, exc.strerror or str(exc))
-        fix = "freeing space" if exc.errno in _DISK_FULL else "fixing this"
-        msg = f"writing {what} into {out} failed: {reason} ({exc})"
-        try:
-            r = read_results(ckpt)
-            left = (f"the study is computed, its result file {RESULT_NAME} is complete" if done else
-                    f"the checkpoint {ckpt.name} is valid, at {float(r.state['distance']) / 1e3:.6g} km")
-            msg += f"; {left}: resume with --resume (resume=True) after {fix}"
-        except CheckpointError:
-            msg += f"; no valid checkpoint is left: run again after {fix}"
-        raise CheckpointError(msg) from exc
 
 
 def _auto_resume(ckpt, result_path, cfg):

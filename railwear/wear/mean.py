@@ -145,7 +145,8 @@ class Averaging:
     engine: str = quantity("batch", None, "wheelset integrator: 'scipy' (LSODA, scalar) or 'batch' (kernel "
                            "Dormand-Prince, all ensemble members together)", choices=("scipy", "batch"))
     ensemble: int | None = quantity(None, "", "trajectories from initial states drawn in ENSEMBLE_REGION "
-                                    "(None: one trajectory from initial_state)", bounds=(0, 65537))
+                                    "(None, in a config 0: one trajectory from initial_state)",
+                                    bounds=(-1, 65537))
     seed: int = quantity(0, "", "seed of the ensemble's initial states", nonneg=True, bounds=(0, 2**63))
 
     def __post_init__(self):
