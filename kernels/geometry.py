@@ -197,11 +197,13 @@ def dgap_dphi(sps: wp.float64, cps: wp.float64, sph: wp.float64, cph: wp.float64
 def gap_grid(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
              phi: wp.array(dtype=wp.float64), T: Sides, r0: wp.float64, full: int,
              gap: wp.array2d(dtype=wp.float64), ycon: wp.array2d(dtype=wp.float64),
-             scon: wp.array2d(dtype=wp.float64)):
+             scon: wp.array2d(dtype=wp.float64), offset: int):
     """Distance function over the whole wheel grid: gap[i, cw] (and, when full = 1,
     the lateral position Y and sin(theta) of each station's closest point). Rows
-    beyond the side's own grid hold BIG (and 0)."""
-    i, cw = wp.tid()
+    beyond the side's own grid hold BIG (and 0). Thread (j, cw) does station
+    i = j + offset (a launch may cover a contiguous part of the stations)."""
+    j, cw = wp.tid()
+    i = j + offset
     c, sgn = _wheel_sign(cw)
     w = cw - 2 * c
     if i >= T.w_n[w]:
@@ -221,10 +223,17 @@ def gap_grid(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
 @wp.kernel
 def chunk_min(ty: wp.array(dtype=wp.float64), psi: wp.array(dtype=wp.float64),
               phi: wp.array(dtype=wp.float64), T: Sides, r0: wp.float64, chunk: int,
-              pmin: wp.array2d(dtype=wp.float64), parg: wp.array2d(dtype=wp.int32)):
-    """Smallest gap and its station over one chunk of the wheel grid (first reduction step)."""
-    cw, ch = wp.tid()
+              done: wp.array(dtype=wp.int32), pmin: wp.array2d(dtype=wp.float64),
+              parg: wp.array2d(dtype=wp.int32), offset: int):
+    """Smallest gap and its station over one chunk of the wheel grid (first reduction step).
+    Thread (j, ch) does wheel cw = j + offset (a launch may cover a contiguous part of the wheels).
+    Cases whose roll iteration has converged (done = 1, roll no longer changed) keep the values
+    of the previous launch, which are those this one would write."""
+    j, ch = wp.tid()
+    cw = j + offset
     c, sgn = _wheel_sign(cw)
+    if done[c] == 1:
+        return
     w = cw - 2 * c
     t, sps, cps, sph, cph = _wheel_pose(sgn, ty[c], psi[c], phi[c])
     ns = T.w_n[w]
@@ -423,7 +432,7 @@ def _insert_lowest(cand: wp.array2d(dtype=wp.int32), gap: wp.array2d(dtype=wp.fl
 
 @wp.kernel
 def find_minima(gap: wp.array2d(dtype=wp.float64), w_n: wp.array(dtype=int), thresh: wp.float64,
-                prominence: wp.float64, cand: wp.array2d(dtype=wp.int32)):
+                prominence: wp.float64, cand: wp.array2d(dtype=wp.int32), offset: int):
     """Local minima of the distance function of one wheel (column cw of gap, over the
     w_n[w] stations of its side's grid).
 
@@ -432,9 +441,10 @@ def find_minima(gap: wp.array2d(dtype=wp.float64), w_n: wp.array(dtype=int), thr
     candidates whose separating maximum rises less than ``prominence`` above
     the higher of them form one minimum: the higher one is dropped (the right
     one when equal). Writes up to cand.shape[1] station indices with the
-    lowest gaps (-1 = none).
+    lowest gaps (-1 = none). Thread j does wheel cw = j + offset (a launch may cover a
+    contiguous part of the wheels).
     """
-    cw = wp.tid()
+    cw = wp.tid() + offset
     ns = w_n[cw % 2]
     cap = cand.shape[1]
     for k in range(cap):

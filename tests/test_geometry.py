@@ -193,6 +193,33 @@ def test_solve_warp_equals_numpy(s1002_uic60):
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-10, err_msg=name)
 
 
+def test_cpu_launches_split_over_cores_are_bit_identical(s1002_uic60):
+    """On the CPU the engine cuts its large launches (chunk_min, gap_grid, find_minima) into
+    contiguous parts run side by side; every thread is independent, so a contact table built
+    with the parts must equal the one-launch table bit for bit (forced to 3 and 5 parts here,
+    whatever the machine's core count)."""
+    from railwear._warp import launch_parts
+    from railwear.geometry import engine
+
+    geo = s1002_uic60
+    Y, A = np.meshgrid(np.linspace(-0.010, 0.010, 21), np.array([-0.005, 0.0, 0.005]), indexing="ij")
+    y, yaw = Y.ravel(), A.ravel()
+    ncw, ns = 2 * y.size, geo.n_stations
+    for cores in (3, 5):
+        # the split really happens for all three launches (rows, station evaluations per row)
+        for rows, per_row in ((ncw, ns), (ns, ncw)):
+            assert len(launch_parts(rows, "cpu", -(-engine._PART_EVALS // per_row), cores=cores)) == cores
+    for roll in (True, False):
+        one = geo._raw(y, yaw, roll, "warp", "cpu", cores=1)
+        for cores in (3, 5):
+            part = geo._raw(y, yaw, roll, "warp", "cpu", cores=cores)
+            for key in ("phi", "fres", "chk", "valid"):
+                np.testing.assert_array_equal(part[key], one[key], err_msg=f"{key} roll={roll} cores={cores}")
+            for name, a in one["fields"].items():
+                np.testing.assert_array_equal(part["fields"][name], a, err_msg=f"{name} roll={roll} cores={cores}")
+        assert np.all(one["valid"][:, :, 0])  # a real table: every wheel has its contact
+
+
 # ---------------------------------------------------------------------------
 # symmetry
 # ---------------------------------------------------------------------------

@@ -75,8 +75,10 @@ Wheelset constraint
 ``roll=True``: rigid wheels and rails, both wheels touch: for each (y, yaw) the
 roll is found such that the smallest gaps of the two wheels are equal
 (safeguarded Newton iteration on the batch, one kernel launch per iteration
-for all cases, bracket +-0.05 rad, derivative from the envelope theorem),
-then corrected with the sub-grid gaps; ``dz`` follows from the common gap.
+for all cases, the converged ones skipped, bracket +-0.05 rad, derivative
+from the envelope theorem), then corrected with the sub-grid gaps; ``dz``
+follows from the common gap. On the CPU the large launches are cut into
+contiguous parts run on all cores (the same result bit for bit).
 ``roll=False``: the wheelset is held level (the EN 15302 reference set-up):
 ``dz`` makes the smaller of the two wheels' smallest gaps zero; the other
 wheel may have a clearance (``ContactGeometry.clearance``) and its rolling
@@ -87,7 +89,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._warp import get_device, warp
+from .._warp import get_device, launch_parts, run_parts, warp
 from ..errors import ConvergenceError, GeometryError, NoContactError, ParameterError
 from . import reference as ref
 from .prepare import _prepare_rail, _prepare_wheel
@@ -111,6 +113,27 @@ from .types import (
 __all__ = ["WheelRailGeometry"]
 
 _BACKENDS = ("warp", "numpy")
+
+#: Least station evaluations (the gap of one wheel station at one position, some 60 ns on a
+#: CPU core) in each part of a CPU launch that :func:`_launch_rows` splits over the cores
+#: (:func:`railwear._warp.launch_parts`); every thread is independent, so the parts' results
+#: are those of one launch, bit for bit
+_PART_EVALS = 16384
+
+
+def _launch_rows(kernel, dim, inputs, dev, evals_per_row, cores=None):
+    """Launch ``kernel`` over ``dim`` on ``dev``, on the CPU cut along the first axis into parts
+    launched side by side (each part at least :data:`_PART_EVALS` station evaluations, up to
+    ``cores`` parts, default all cores; one launch on CUDA). The kernel's last argument is the
+    offset of its first-axis thread index, appended here to ``inputs``."""
+    wp = warp()
+    dim = tuple(int(d) for d in dim)
+    min_part = -(-_PART_EVALS // max(int(evals_per_row), 1))
+
+    def part(i0, i1):
+        wp.launch(kernel, dim=(i1 - i0, *dim[1:]), device=dev, inputs=[*inputs, i0])
+
+    run_parts(part, launch_parts(dim[0], dev, min_part, cores=cores))
 
 
 # ---------------------------------------------------------------------------
@@ -270,14 +293,16 @@ class WheelRailGeometry:
             self._dev[key] = dict(S=S, ns=ns)
         return self._dev[key]
 
-    def _raw(self, ty, psi, roll, backend, device):
+    def _raw(self, ty, psi, roll, backend, device, cores=None):
         if backend == "warp":
-            return self._raw_warp(ty, psi, roll, device)
+            return self._raw_warp(ty, psi, roll, device, cores)
         if backend == "numpy":
             return ref.solve_raw(self.side_tables, ty, psi, roll)
         raise ParameterError(f"backend must be 'warp' or 'numpy', got {backend!r}")
 
-    def _raw_warp(self, ty, psi, roll, device):
+    def _raw_warp(self, ty, psi, roll, device, cores=None):
+        """The kernels' raw output at (n,) positions; ``cores``: most parts of a CPU launch
+        (default all cores, :func:`_launch_rows`)."""
         wp = warp()
         from ..kernels import geometry as K
 
@@ -304,8 +329,8 @@ class WheelRailGeometry:
         n_open = wp.zeros(1, dtype=wp.int32, device=dev)
         for _ in range(_MAX_IT):
             n_open.zero_()
-            wp.launch(K.chunk_min, dim=(ncw, nch), device=dev,
-                      inputs=[ty_d, psi_d, phi_d, S, r0, _CHUNK, pmin, parg])
+            _launch_rows(K.chunk_min, (ncw, nch), [ty_d, psi_d, phi_d, S, r0, _CHUNK, done_d, pmin, parg], dev, ns,
+                         cores)
             wp.launch(K.roll_update, dim=n, device=dev,
                       inputs=[ty_d, psi_d, S, r0, pmin, parg, int(roll), _TOL_GRID,
                               phi_d, lo_d, hi_d, done_d, gmin, amin, fres, n_open])
@@ -321,11 +346,9 @@ class WheelRailGeometry:
                 wp.launch(K.roll_correct, dim=n, device=dev, inputs=[out1, phi_d])
         gap = wp.empty((ns, ncw), dtype=wp.float64, device=dev)
         dummy = wp.empty((1, 1), dtype=wp.float64, device=dev)
-        wp.launch(K.gap_grid, dim=(ns, ncw), device=dev,
-                  inputs=[ty_d, psi_d, phi_d, S, r0, 0, gap, dummy, dummy])
+        _launch_rows(K.gap_grid, (ns, ncw), [ty_d, psi_d, phi_d, S, r0, 0, gap, dummy, dummy], dev, ncw, cores)
         cand = wp.empty((ncw, _CAND), dtype=wp.int32, device=dev)
-        wp.launch(K.find_minima, dim=ncw, device=dev,
-                  inputs=[gap, S.w_n, t.cand_threshold, t.prominence, cand])
+        _launch_rows(K.find_minima, (ncw,), [gap, S.w_n, t.cand_threshold, t.prominence, cand], dev, ns, cores)
         out = wp.zeros((ncw, _CAND, 9), dtype=wp.float64, device=dev)
         wp.launch(K.refine, dim=(ncw, _CAND), device=dev, inputs=[ty_d, psi_d, phi_d, cand, S, r0, out])
         nf = len(_SLOT_FIELDS)
@@ -419,8 +442,8 @@ class WheelRailGeometry:
             g_d = wp.empty((ns, 2 * n), dtype=wp.float64, device=dev)
             y_d = wp.empty((ns, 2 * n), dtype=wp.float64, device=dev)
             s_d = wp.empty((ns, 2 * n), dtype=wp.float64, device=dev)
-            wp.launch(K.gap_grid, dim=(ns, 2 * n), device=dev,
-                      inputs=[f64(y), f64(yaw), f64(roll), d["S"], float(t.r0), 1, g_d, y_d, s_d])
+            _launch_rows(K.gap_grid, (ns, 2 * n), [f64(y), f64(yaw), f64(roll), d["S"], float(t.r0), 1, g_d, y_d, s_d],
+                         dev, 2 * n)
             gap = g_d.numpy().T.reshape(n, 2, ns)
             yc = y_d.numpy().T.reshape(n, 2, ns)
             sc = s_d.numpy().T.reshape(n, 2, ns)
