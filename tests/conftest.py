@@ -109,3 +109,21 @@ def device_params():
         "cpu",
         pytest.param("cuda:0", marks=pytest.mark.skipif(not cuda_available(), reason="no CUDA device")),
     ]
+
+
+def run_under_file_limit(config_path, out, limit=48 * 1024, timeout=120):
+    """``railwear run CONFIG --out OUT`` in a child process under ``ulimit -f`` (RLIMIT_FSIZE of
+    ``limit`` bytes), so that a write past it fails with EFBIG as on a full disk. Returns the
+    ``subprocess.CompletedProcess`` (text output captured)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent("""
+        import resource, sys
+        from railwear.cli import main
+        resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[3]), resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+        sys.exit(main(["run", sys.argv[1], "--out", sys.argv[2], "--no-progress"]))
+    """)
+    return subprocess.run([sys.executable, "-c", script, str(config_path), str(out), str(int(limit))],
+                          capture_output=True, text=True, timeout=timeout)

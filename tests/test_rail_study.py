@@ -7,6 +7,7 @@ population of a wheel study, the folder rules and the figures.
 
 import numpy as np
 import pytest
+from conftest import run_under_file_limit
 
 from railwear.errors import CheckpointError, ConfigError
 from railwear.study import RAIL_RESULT_NAME, load_config, rail_population, read_rail_results, run_study
@@ -207,21 +208,10 @@ def test_a_file_size_limit_in_the_rail_study_says_its_checkpoint_is_valid(rail_o
     fourth record): EFBIG from a real write, exit 1 with a railwear error saying the checkpoint
     is valid; resumed without the limit, the datasets are the uninterrupted run's. The Warp
     kernels are compiled already (the fixture's run in this process, the same cache)."""
-    import subprocess
-    import sys
-    import textwrap
-
     cfg_path = tmp_path / "rail.toml"
     cfg_path.write_text(load_config(FAST).to_toml())
     out = tmp_path / "limited"
-    script = textwrap.dedent("""
-        import resource, sys
-        from railwear.cli import main
-        resource.setrlimit(resource.RLIMIT_FSIZE, (48 * 1024, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
-        sys.exit(main(["run", sys.argv[1], "--out", sys.argv[2], "--no-progress"]))
-    """)
-    p = subprocess.run([sys.executable, "-c", script, str(cfg_path), str(out)], capture_output=True, text=True,
-                       timeout=120)
+    p = run_under_file_limit(cfg_path, out, 48 * 1024)
     assert p.returncode == 1, p.stderr[-3000:]
     assert "Traceback" not in p.stderr and "file-size limit" in p.stderr, p.stderr[-3000:]
     ref = read_rail_results(rail_only.path)

@@ -17,10 +17,10 @@ import socket
 import struct
 import subprocess
 import sys
-import textwrap
 import threading
 
 import pytest
+from conftest import run_under_file_limit
 
 from railwear.errors import CheckpointError, ConfigError
 from railwear.evolution import SyntheticOperator
@@ -335,14 +335,7 @@ def test_a_file_size_limit_says_the_checkpoint_is_valid(tmp_path, ref):
     cfg_path = tmp_path / "study.toml"
     cfg_path.write_text(cfg_of().to_toml())
     out = tmp_path / "limited"
-    script = textwrap.dedent("""
-        import resource, sys
-        from railwear.cli import main
-        resource.setrlimit(resource.RLIMIT_FSIZE, (48 * 1024, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
-        sys.exit(main(["run", sys.argv[1], "--out", sys.argv[2], "--no-progress"]))
-    """)
-    p = subprocess.run([sys.executable, "-c", script, str(cfg_path), str(out)], capture_output=True, text=True,
-                       timeout=120)
+    p = run_under_file_limit(cfg_path, out, 48 * 1024)
     assert p.returncode == 1, p.stderr[-3000:]
     assert "Traceback" not in p.stderr and "file-size limit" in p.stderr
     assert "checkpoint.h5 is valid" in p.stderr and "--resume" in p.stderr
