@@ -81,12 +81,14 @@ def stage_window(r, record, cfg) -> tuple:
 
 def _wheelset_run(wheel, rail, setup, cfg, V, t_transient, window):
     """A run of the study's vehicle over ``t_transient + window`` [s] on a pair, from the study's initial
-    state, with the study's wheelset, creep law and table grids (output every :data:`STAGE_DT` s at most):
+    state, with the study's wheelset, creep law, table grids and integrator (``dynamics.engine``, at the wear
+    chain's tolerance :data:`railwear.wear.ENGINE_RTOL`; output every :data:`STAGE_DT` s at most):
     the wheelset's, or for ``vehicle.model = "bogie"`` the bogie's (both wheelsets in the frame of the
     ``[bogie]`` parameters; a 4-component initial state is that of each of its three bodies, as in the
     wear stage)."""
     from ..geometry import WheelRailGeometry
     from ..study import bogie_params
+    from ..wear import ENGINE_RTOL
     from ..wheelset import N_BOGIE_STATE, BogieModel, WheelsetModel, WheelsetParams
 
     geo = WheelRailGeometry(wheel, rail, setup, grid=cfg.si("geometry", "grid"))
@@ -101,7 +103,9 @@ def _wheelset_run(wheel, rail, setup, cfg, V, t_transient, window):
             x0 = np.tile(np.asarray(x0, dtype=np.float64), N_BOGIE_STATE // 4)
     t_end = t_transient + window
     dt = min(float(cfg.si("dynamics", "dt_sample")), STAGE_DT)
-    return model.simulate(V, (0.0, t_end), x0, t_eval=np.linspace(0.0, t_end, int(round(t_end / dt)) + 1))
+    engine = cfg["dynamics"]["engine"]        # the study's integrator, at the wear chain's tolerance
+    return model.simulate(V, (0.0, t_end), x0, t_eval=np.linspace(0.0, t_end, int(round(t_end / dt)) + 1),
+                          method="dopri5" if engine == "batch" else "LSODA", rtol=ENGINE_RTOL[engine])
 
 
 def stage_figures(r, out) -> list:

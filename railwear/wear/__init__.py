@@ -17,8 +17,8 @@ power in W/m, wear depth rates in m/s.
 from .cellwise import cell_fields, cell_wear_rate, strip_wear_rate, wear_rate_on_profile
 from .collective_mean import mean_wear_powers
 from .laws import LAWS, STEEL_DENSITY, ArchardKTH, EnergyLaw, USFDTGamma, WearLaw, kernel_law, make_law
-from .mean import (ATTRACTORS, BOGIE_ENSEMBLE_REGION, ENSEMBLE_REGION, FLANGE_ANGLE, FLANGE_SHARE, MOTION_CODES, WHEELS,
-                   Averaging, WearPower, attractor_of, ensemble_states, mean_wear_power)
+from .mean import (ATTRACTORS, BOGIE_ENSEMBLE_REGION, ENGINE_RTOL, ENSEMBLE_REGION, FLANGE_ANGLE, FLANGE_SHARE,
+                   MOTION_CODES, WHEELS, Averaging, WearPower, attractor_of, ensemble_states, mean_wear_power)
 from .rail import RailWear, rail_passage_sums, rail_wear_per_passage
 from .power import (
     accumulate_on_profile,
@@ -34,7 +34,7 @@ __all__ = [
     "power_density", "patch_power", "strip_power", "profile_bins", "accumulate_on_profile",
     "accumulate_solution", "fastsim_on_profile", "kernel_law",
     "mean_wear_power", "mean_wear_powers", "Averaging", "WearPower", "FLANGE_ANGLE", "MOTION_CODES", "ATTRACTORS", "ENSEMBLE_REGION",
-    "FLANGE_SHARE", "attractor_of", "ensemble_states", "BOGIE_ENSEMBLE_REGION", "WHEELS",
+    "FLANGE_SHARE", "attractor_of", "ensemble_states", "BOGIE_ENSEMBLE_REGION", "WHEELS", "ENGINE_RTOL",
     "WearLaw", "EnergyLaw", "ArchardKTH", "USFDTGamma", "make_law", "LAWS", "STEEL_DENSITY",
     "cell_fields", "cell_wear_rate", "strip_wear_rate", "wear_rate_on_profile",
     "RailWear", "rail_wear_per_passage", "rail_passage_sums",

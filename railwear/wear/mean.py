@@ -31,7 +31,13 @@ from .laws import WearLaw
 from .sampling import FLANGE_ANGLE, _run_members
 
 __all__ = ["Averaging", "WearPower", "mean_wear_power", "FLANGE_ANGLE", "MOTION_CODES", "ATTRACTORS",
-           "ENSEMBLE_REGION", "BOGIE_ENSEMBLE_REGION", "FLANGE_SHARE", "WHEELS", "ensemble_states", "attractor_of"]
+           "ENSEMBLE_REGION", "BOGIE_ENSEMBLE_REGION", "FLANGE_SHARE", "WHEELS", "ENGINE_RTOL", "ensemble_states",
+           "attractor_of"]
+
+#: Relative tolerance of the wheelset integration per engine in the wear chain (measured on the
+#: default study's model at 170 m/s against a 20 s mean at rtol 1e-8: the converged mean is 0.8 %
+#: off with "batch" at 1e-5, 2.7 % with "scipy" at 1e-3, which takes 25 times longer).
+ENGINE_RTOL = {"scipy": 1e-3, "batch": 1e-5}
 
 #: How the wheels of a run wear (``mean_wear_power(wheels=)``): "mean", one profile worn by both
 #: wheels alike, the mean of the two (traffic in both directions); "each", every wheel its own
@@ -512,7 +518,7 @@ def _setup(model, averaging, initial_state, ensemble, raise_on_failure, sim_kw, 
     if wheel is None or not hasattr(wheel, "s"):
         raise ParameterError("mean_wear_power needs model.geometry.wheel (a Profile with an arc-length grid s)")
     s_grid = np.asarray(wheel.s, float)
-    sim_kw = dict(({"rtol": 1e-3} if avg.engine == "scipy" else {"rtol": 1e-5}) if sim_kw is None else sim_kw)
+    sim_kw = dict({"rtol": ENGINE_RTOL[avg.engine]} if sim_kw is None else sim_kw)
     if wear_law is not None and not isinstance(wear_law, WearLaw):
         raise ParameterError(f"wear_law must be a WearLaw (railwear.wear.make_law(...)), got {wear_law!r}")
     return _Run(model, ws_model, n_ws, avg, Q, is_ensemble, tol, raise_on_failure, s_grid, sim_kw, bool(sides))

@@ -36,7 +36,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..wheelset import WheelsetModel, check_speed
 from .ensemble import _check_ensemble
 from .laws import EnergyLaw, WearLaw
-from .mean import _averaging, _initial_states
+from .mean import ENGINE_RTOL, _averaging, _initial_states
 from .sampling import _Member, _patch_power, _stepper
 
 __all__ = ["RailWear", "rail_wear_per_passage", "rail_passage_sums"]
@@ -206,7 +206,7 @@ def rail_wear_per_passage(model: WheelsetModel, V, *, averaging=None, law=None, 
     tol_c = _FIXED_TOL if avg.averaging == "fixed" else avg.tol
     if avg.averaging == "fixed":
         raise_on_failure = False
-    sim_kw = dict(({"rtol": 1e-3} if avg.engine == "scipy" else {"rtol": 1e-5}) if sim_kw is None else sim_kw)
+    sim_kw = dict({"rtol": ENGINE_RTOL[avg.engine]} if sim_kw is None else sim_kw)
     transient, chunk = _stepper(model, avg.engine, V, sim_kw, curve=curve, track=track)
     K = Q.shape[0]
     timings = {"ode": 0.0, "patch_build": 0.0, "patch_solve": 0.0, "accumulate": 0.0}
