@@ -128,9 +128,10 @@ def _default_chunk(backend, device, nx, ny, gmres_m):
     return int(np.clip(0.25 * free // per_patch, 1, 1024))
 
 
-def _pressure(patch_or_geometry, normal, G, nu, normal_tol):
+def _pressure(patch_or_geometry, normal, G, nu, normal_tol, device):
     """Normal pressure (n, nx, ny) [Pa] of the rolling problem, the patch, the
-    NormalSolution where the normal problem was solved, and the ``normal`` used."""
+    NormalSolution where the normal problem was solved (on ``device``, the solver's), and the
+    ``normal`` used."""
     if isinstance(patch_or_geometry, Patch):
         patch = patch_or_geometry
         if normal == "hertz":
@@ -141,11 +142,12 @@ def _pressure(patch_or_geometry, normal, G, nu, normal_tol):
                 raise ParameterError("patch.pressure must be finite and >= 0 [Pa]")
             return pn, patch, None, normal
         h = hertz_gap(patch, G=G, nu=nu)
-        nsol = normal_problem(h, patch.dx, patch.dy, N=patch.N, G=G, nu=nu, tol=normal_tol, x=patch.x, y=patch.y)
+        nsol = normal_problem(h, patch.dx, patch.dy, N=patch.N, G=G, nu=nu, tol=normal_tol, x=patch.x, y=patch.y,
+                             device=device)
         return nsol.pressure, patch, nsol, normal
     if isinstance(patch_or_geometry, tuple) and len(patch_or_geometry) == 4:
         h, dx, dy, N = patch_or_geometry
-        patch, nsol = gap_patch(h, dx, dy, N, G=G, nu=nu, tol=normal_tol)
+        patch, nsol = gap_patch(h, dx, dy, N, G=G, nu=nu, tol=normal_tol, device=device)
         return nsol.pressure, patch, nsol, "numerical"
     raise ParameterError("solve_exact() takes a Patch or a tuple (h, dx, dy, N); build a Patch with "
                          "railwear.contact.hertz_patch or patches_from_geometry")
@@ -247,7 +249,7 @@ def solve_exact(patch_or_geometry, creepage, *, mu, G=None, nu=None, V=1.0, norm
     """
     G, nu = elastic(G, nu)
     check_normal(normal)
-    pn, patch, nsol, normal = _pressure(patch_or_geometry, normal, G, nu, normal_tol)
+    pn, patch, nsol, normal = _pressure(patch_or_geometry, normal, G, nu, normal_tol, device)
     n, nx, ny = pn.shape
     if nx < 2:
         raise ParameterError("the patch grid needs at least 2 cells along x (rolling direction)")

@@ -73,7 +73,8 @@ def shift(patch, *, mu, force_x=None, shift=None, G=None, nu=None, normal="hertz
         pn = np.where(patch.inside, patch.pressure, 0.0)
     else:
         h = hertz_gap(patch, G=G, nu=nu)
-        pn = normal_problem(h, patch.dx, patch.dy, N=patch.N, G=G, nu=nu, x=patch.x, y=patch.y).pressure
+        pn = normal_problem(h, patch.dx, patch.dy, N=patch.N, G=G, nu=nu, x=patch.x, y=patch.y,
+                           device=device).pressure
     mu_a = per_patch(mu, 1, "mu")
     N = float(pn.sum() * patch.dx[0] * patch.dy[0])
     edge = flag_edge_contact(pn > 0, "shift", ellipse_cut(patch) if normal == "hertz" else None)
