@@ -190,6 +190,11 @@ class PowerOperator:
     def __init__(self):
         self.n_evals = 0
 
+    @property
+    def n_state(self) -> int:
+        """Length of the state ``w``: the reference grid's points."""
+        return int(self.s.size)
+
     def power(self, d, w):  # pragma: no cover - abstract
         """``(P_w [W/m^2], info)`` at distance ``d`` [m] and wear depth ``w`` [m]."""
         raise NotImplementedError
@@ -200,7 +205,7 @@ class PowerOperator:
         P, info = self.power(d, w)
         self.n_evals += 1
         P = np.asarray(P, dtype=np.float64)
-        n_state = getattr(self, "n_state", self.s.size)   # 2 n: both wheels (wheels="each")
+        n_state = self.n_state
         if P.shape != (n_state,) or not np.all(np.isfinite(P)):
             raise ConvergenceError(f"mean power on the worn profile at d = {d:.6g} m is not finite or has "
                                    f"the wrong shape {P.shape}")
@@ -362,7 +367,6 @@ class WearOperator(PowerOperator):
         if self.new_wheels[0] is not wheel and (self.wheels != "each" or self.new_wheels[0].n != wheel.n):
             raise ParameterError("WearOperator: a (left, right) pair of new wheels needs wheels='each' and the same "
                                  f"number of grid points on both (got {self.new_wheels[0].n} and {wheel.n})")
-        self.n_state = self.s.size * (2 if self.wheels == "each" else 1)
         self.circumference = 2.0 * math.pi * float(setup.r0)
         self.timings = {"profile": 0.0, "geometry": 0.0, "model": 0.0, "power": 0.0, "diagnostics": 0.0,
                         "uniqueness": 0.0}
@@ -386,6 +390,11 @@ class WearOperator(PowerOperator):
         ws = WheelsetModel(geo, self.params if params is None else params, contact_law=self.contact_law,
                            **self.model_kw)
         return BogieModel(ws, self.bogie_params) if self.vehicle == "bogie" else ws
+
+    @property
+    def n_state(self) -> int:
+        """Length of the state ``w``: the reference grid's points, twice with ``wheels="each"`` (both wheels)."""
+        return int(self.s.size) * (2 if self.wheels == "each" else 1)
 
     def worn_profile(self, w):
         """The worn wheel profile: each reference point moved by ``w`` [m] along its normal (with
