@@ -23,7 +23,10 @@ gaps and the normal problem's Warp tile FFTs and CG kernels there), in the same 
 time of each, the part of it spent building the gaps (``profile_gap``) and in the normal
 problem, the ratio numpy / device and the largest pressure difference.
 
-    python benchmarks/bench_wear_loop.py [--parts fused,nonhertz,normal] [--ensemble 64] [--device cpu]
+Part ``kernels`` (``--parts kernels``): the fused kernel's calls of an ensemble run, recorded and
+replayed with one strip per thread and with four per thread (the CPU default), same process.
+
+    python benchmarks/bench_wear_loop.py [--parts fused,nonhertz,normal,kernels] [--ensemble 64] [--device cpu]
                                          [--law archard_kth] [--window 0.25]
 """
 
@@ -45,7 +48,7 @@ def main(argv=None):
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--law", default="archard_kth", choices=("energy", "archard_kth", "usfd"))
     ap.add_argument("--speed", type=float, default=None, help="speed [m/s] (default 1.15 x linear critical)")
-    ap.add_argument("--parts", default="fused,nonhertz", help="comma-separated: fused, nonhertz, normal")
+    ap.add_argument("--parts", default="fused,nonhertz", help="comma-separated: fused, nonhertz, normal, kernels")
     ap.add_argument("--window", type=float, default=0.25, help="averaging window [s] of the nonhertz part")
     args = ap.parse_args(argv)
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
@@ -64,6 +67,8 @@ def main(argv=None):
         out["normal_backends"] = _normal_backends(model, V, args.window, args.device)
     if "fused" in parts:
         out.update(_fused(model, V, args))
+    if "kernels" in parts:
+        out["kernels"] = _kernels(model, V, args)
     print(json.dumps(out))
 
 
@@ -105,27 +110,54 @@ def _nonhertz(model, V, window):
 
 
 class _recording:
-    """Record the arguments of the wear loop's calls of ``numerical_patches`` (into ``calls``)."""
+    """Record the arguments of the wear loop's calls of ``name`` (``numerical_patches`` or
+    ``fastsim_on_profile`` of ``railwear.wear.sampling``) into ``calls``."""
 
-    def __init__(self, calls):
-        self.calls = calls
+    def __init__(self, calls, name="numerical_patches"):
+        self.calls, self.name = calls, name
 
     def __enter__(self):
         from railwear.wear import sampling
 
-        self.orig = orig = sampling.numerical_patches
+        self.orig = orig = getattr(sampling, self.name)
 
         def rec(*a, **kw):
             self.calls.append((a, kw))
             return orig(*a, **kw)
 
-        sampling.numerical_patches = rec
+        setattr(sampling, self.name, rec)
         return self
 
     def __exit__(self, *exc):
         from railwear.wear import sampling
 
-        sampling.numerical_patches = self.orig
+        setattr(sampling, self.name, self.orig)
+
+
+def _kernels(model, V, args):
+    """The fused kernel's calls of an ensemble run, recorded and replayed with one strip per thread
+    and with four strips per thread (the CPU default), same process: wall time of each, the ratio,
+    and whether the results are the same bits."""
+    from railwear.wear import mean_wear_power
+    from railwear.wear.power import fastsim_on_profile
+
+    calls = []
+    with _recording(calls, "fastsim_on_profile"):
+        mean_wear_power(model, V, ensemble=args.ensemble, engine="batch")
+    out = {"calls": len(calls), "n_patches": int(sum(np.size(a[0]) for a, _ in calls)),
+           "grid_bins": int(np.size(calls[0][0][5])), "rows": int(calls[0][1].get("n_rows") or 1)}
+    res = {}
+    for kernel in ("strips", "strips4"):
+        fastsim_on_profile(*calls[0][0], **dict(calls[0][1], kernel=kernel))       # warm-up
+        t0 = time.perf_counter()
+        res[kernel] = [fastsim_on_profile(*a, **dict(kw, kernel=kernel)) for a, kw in calls]
+        out[kernel + "_s"] = time.perf_counter() - t0
+    out["ratio_strips_to_strips4"] = out["strips_s"] / out["strips4_s"]
+    out["bit_identical"] = all(np.array_equal(x, y) for x, y in zip(res["strips"], res["strips4"]))
+    print(f"fused kernel, {out['n_patches']} patches in {out['calls']} calls ({out['rows']} rows x "
+          f"{out['grid_bins']} bins): one strip per thread {out['strips_s']:.2f} s, four {out['strips4_s']:.2f} s "
+          f"(x{out['ratio_strips_to_strips4']:.2f}; same bits: {out['bit_identical']})", flush=True)
+    return out
 
 
 def _normal_backends(model, V, window, device):

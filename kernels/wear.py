@@ -33,35 +33,79 @@ LAW_USFD = wp.constant(3)
 
 
 @wp.func
-def _add_to_bins(out: wp.array2d(dtype=wp.float64), r: int, edges: wp.array(dtype=wp.float64),
-                 lo: wp.float64, hi: wp.float64, total: wp.float64):
-    # spread total uniformly over [lo, hi] onto the bins of row r (the end bins take the rest)
-    nb = edges.shape[0] - 1
-    width = hi - lo
-    # first bin whose upper edge exceeds lo
+def _bin_below(edges: wp.array(dtype=wp.float64), v: wp.float64, strict: int):
+    # the last bin k in [0, nb - 1] whose lower edge lies below v (edges[k] <= v, or < v when
+    # strict), 0 when none does (binary search)
     k0 = int(0)
-    k1 = nb
+    k1 = edges.shape[0] - 1
     while k1 - k0 > 1:
         km = (k0 + k1) // 2
-        if edges[km] <= lo:
+        below = edges[km] <= v
+        if strict != 0:
+            below = edges[km] < v
+        if below:
             k0 = km
         else:
             k1 = km
-    k = k0
-    done = int(0)
-    while done == 0:
-        e0 = edges[k]
-        e1 = edges[k + 1]
-        if k == 0:
-            e0 = wp.min(e0, lo)
-        if k == nb - 1:
-            e1 = wp.max(e1, hi)
-        ov = wp.min(hi, e1) - wp.max(lo, e0)
+    return k0
+
+
+@wp.func
+def _overlap(edges: wp.array(dtype=wp.float64), k: int, lo: wp.float64, hi: wp.float64):
+    # overlap [m] of [lo, hi] with bin k, the end bins reaching out to take what lies beyond
+    nb = edges.shape[0] - 1
+    e0 = edges[k]
+    e1 = edges[k + 1]
+    if k == 0:
+        e0 = wp.min(e0, lo)
+    if k == nb - 1:
+        e1 = wp.max(e1, hi)
+    return wp.min(hi, e1) - wp.max(lo, e0)
+
+
+@wp.func
+def _add_to_bins(out: wp.array2d(dtype=wp.float64), ramp: wp.array2d(dtype=wp.float64),
+                 cover: wp.array2d(dtype=wp.int32), r: int, edges: wp.array(dtype=wp.float64),
+                 lo: wp.float64, hi: wp.float64, total: wp.float64):
+    # spread total uniformly over [lo, hi] onto the bins of row r (the end bins take the rest):
+    # the two bins that hold the interval's ends get their share in out [amount]; the bins between,
+    # which the interval covers whole, get its density total / (hi - lo) as a step up at the first
+    # and down after the last in ramp, and +1 / -1 in cover (summed along the row afterwards,
+    # ``railwear.wear.power._bins_density``): two adds instead of one per covered bin
+    width = hi - lo
+    k0 = _bin_below(edges, lo, 0)
+    k1 = wp.max(_bin_below(edges, hi, 1), k0)
+    ov = _overlap(edges, k0, lo, hi)
+    if ov > wp.float64(0.0):
+        wp.atomic_add(out, r, k0, total * ov / width)
+    if k1 > k0:
+        ov = _overlap(edges, k1, lo, hi)
         if ov > wp.float64(0.0):
-            wp.atomic_add(out, r, k, total * ov / width)
-        if e1 >= hi or k == nb - 1:
-            done = 1
-        k = k + 1
+            wp.atomic_add(out, r, k1, total * ov / width)
+    if k1 > k0 + 1:
+        q = total / width
+        wp.atomic_add(ramp, r, k0 + 1, q)
+        wp.atomic_add(ramp, r, k1, -q)
+        wp.atomic_add(cover, r, k0 + 1, 1)
+        wp.atomic_add(cover, r, k1, -1)
+
+
+@wp.kernel
+def bins_to_density(out: wp.array2d(dtype=wp.float64), ramp: wp.array2d(dtype=wp.float64),
+                    cover: wp.array2d(dtype=wp.int32), widths: wp.array(dtype=wp.float64)):
+    # one thread per row, in place: out [amount] becomes the density per unit arc length, the end
+    # bins' amounts over their widths plus the running sum of the ramp where the running count of
+    # covering strips is positive (bins no strip covers stay exactly zero)
+    r = wp.tid()
+    run = wp.float64(0.0)
+    count = int(0)
+    for k in range(out.shape[1]):
+        run = run + ramp[r, k]
+        count = count + cover[r, k]
+        d = out[r, k] / widths[k]
+        if count > 0:
+            d = d + run
+        out[r, k] = d
 
 
 @wp.func
@@ -109,6 +153,8 @@ def strips_to_profile(
     row: wp.array(dtype=wp.int32),
     edges: wp.array(dtype=wp.float64),
     out: wp.array2d(dtype=wp.float64),
+    ramp: wp.array2d(dtype=wp.float64),
+    cover: wp.array2d(dtype=wp.int32),
 ):
     tid = wp.tid()
     ny = y.shape[1]
@@ -127,7 +173,54 @@ def strips_to_profile(
         sc = scale[p]
         half = wp.float64(0.5) * dy[p] * wp.abs(sc)
         sm = s_contact[p] + sc * y[p, j]
-        _add_to_bins(out, row[p], edges, sm - half, sm + half, total)
+        _add_to_bins(out, ramp, cover, row[p], edges, sm - half, sm + half, total)
+
+
+@wp.func
+def _wear_cell(xc: wp.float64, yj: wp.float64, ry: wp.float64, gx: wp.float64, i: int, j: int,
+               params: wp.array2d(dtype=wp.float64), p: int, bound_mode: int, scheme: int, law: int,
+               lawp: wp.array(dtype=wp.float64), p0: wp.float64, upr: wp.array2d(dtype=wp.float64),
+               qx: wp.float64, qy: wp.float64, prev_in: int, spw: wp.float64, swr: wp.float64):
+    # one FASTSIM cell of a Hertz strip, its power (and the law's wear rate) added to the strip sums
+    nqx, nqy, sx, sy, pw, sl, inside = fastsim_cell(
+        xc, yj, wp.float64(0.0), ry, gx, params, p, bound_mode, scheme, qx, qy, prev_in)
+    if inside == 1:
+        spw = spw + pw
+        if law != LAW_NONE:
+            slide = wp.float64(0.0)
+            if sl == 1:
+                slide = wp.sqrt(sx * sx + sy * sy)
+            swr = swr + cell_wear(law, lawp, p0 * upr[i, j], slide, pw, params[p, 9])
+    return nqx, nqy, inside, spw, swr
+
+
+@wp.func
+def _wear_strip_out(j: int, spw: wp.float64, swr: wp.float64, uy: wp.array(dtype=wp.float64), bp: wp.float64,
+                    params: wp.array2d(dtype=wp.float64), p: int, law: int, s_contact: wp.array(dtype=wp.float64),
+                    weight: wp.array(dtype=wp.float64), mirror: wp.array(dtype=wp.int32),
+                    row: wp.array(dtype=wp.int32), wear_row: int, edges: wp.array(dtype=wp.float64),
+                    out: wp.array2d(dtype=wp.float64), ramp: wp.array2d(dtype=wp.float64),
+                    cover: wp.array2d(dtype=wp.int32)):
+    # a finished strip's power (row ``row``) and wear rate (row ``row + wear_row``) onto the bins
+    # at s = s_contact +- y (minus on mirrored patches)
+    ny = uy.shape[0]
+    zero = wp.float64(0.0)
+    yj = bp * uy[j]
+    dx = params[p, 12]
+    # the strip width as the reference mapping takes it (the spacing of the mapped strip centres)
+    dy = bp * uy[1] - bp * uy[0]
+    sm = s_contact[p] + yj
+    if mirror[p] != 0:
+        dy = bp * uy[ny - 1] - bp * uy[ny - 2]
+        sm = s_contact[p] - yj
+    half = wp.float64(0.5) * dy
+    total = weight[p] * (spw * dx) * dy
+    if total != zero:
+        _add_to_bins(out, ramp, cover, row[p], edges, sm - half, sm + half, total)
+    if law != LAW_NONE:
+        total = weight[p] * (swr * dx) * dy
+        if total != zero:
+            _add_to_bins(out, ramp, cover, row[p] + wear_row, edges, sm - half, sm + half, total)
 
 
 @wp.kernel
@@ -149,11 +242,11 @@ def fastsim_wear_strips(
     wear_row: int,
     edges: wp.array(dtype=wp.float64),
     out: wp.array2d(dtype=wp.float64),
+    ramp: wp.array2d(dtype=wp.float64),
+    cover: wp.array2d(dtype=wp.int32),
 ):
     # one thread per (patch, strip) of Hertz patches on the unit template (ux, uy: cell centres
-    # of the unit square's grid; upr: the unit Hertz pressure shape): x = a ux, y = b uy; the
-    # strip's power (row ``row``) and wear rate (row ``row + wear_row``, when law != 0) are
-    # added to the profile bins at s = s_contact +- y (minus on mirrored patches)
+    # of the unit square's grid; upr: the unit Hertz pressure shape): x = a ux, y = b uy
     tid = wp.tid()
     ny = uy.shape[0]
     nx = ux.shape[0]
@@ -162,9 +255,9 @@ def fastsim_wear_strips(
     zero = wp.float64(0.0)
     a = params[p, 11]
     bp = b[p]
+    pp = p0[p]
     yj = bp * uy[j]
     ry, gx = _strip_consts(params, p, yj)
-    Vp = params[p, 9]
     qx = zero
     qy = zero
     prev_in = int(0)
@@ -172,31 +265,99 @@ def fastsim_wear_strips(
     swr = zero
     for k in range(nx):
         i = nx - 1 - k
+        qx, qy, prev_in, spw, swr = _wear_cell(a * ux[i], yj, ry, gx, i, j, params, p, bound_mode, scheme, law,
+                                               lawp, pp, upr, qx, qy, prev_in, spw, swr)
+    _wear_strip_out(j, spw, swr, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
+                    out, ramp, cover)
+
+
+@wp.kernel
+def fastsim_wear_strips4(
+    ux: wp.array(dtype=wp.float64),
+    uy: wp.array(dtype=wp.float64),
+    upr: wp.array2d(dtype=wp.float64),
+    params: wp.array2d(dtype=wp.float64),
+    b: wp.array(dtype=wp.float64),
+    p0: wp.array(dtype=wp.float64),
+    bound_mode: int,
+    scheme: int,
+    law: int,
+    lawp: wp.array(dtype=wp.float64),
+    s_contact: wp.array(dtype=wp.float64),
+    weight: wp.array(dtype=wp.float64),
+    mirror: wp.array(dtype=wp.int32),
+    row: wp.array(dtype=wp.int32),
+    wear_row: int,
+    edges: wp.array(dtype=wp.float64),
+    out: wp.array2d(dtype=wp.float64),
+    ramp: wp.array2d(dtype=wp.float64),
+    cover: wp.array2d(dtype=wp.int32),
+):
+    # the CPU layout of fastsim_wear_strips: one thread per (patch, group of 4 strips), the 4
+    # strips marched in lock step so that their independent recurrences overlap in the pipeline
+    # (as railwear.kernels.fastsim.fastsim_strips4); strips beyond ny repeat the last one and
+    # are not binned. The same cells in the same order: bit-identical to fastsim_wear_strips.
+    tid = wp.tid()
+    ny = uy.shape[0]
+    nx = ux.shape[0]
+    ng = (ny + 3) // 4
+    p = tid // ng
+    j0 = (tid - p * ng) * 4
+    zero = wp.float64(0.0)
+    a = params[p, 11]
+    bp = b[p]
+    pp = p0[p]
+    ja = j0
+    jb = wp.min(j0 + 1, ny - 1)
+    jc = wp.min(j0 + 2, ny - 1)
+    jd = wp.min(j0 + 3, ny - 1)
+    ya = bp * uy[ja]
+    yb = bp * uy[jb]
+    yc = bp * uy[jc]
+    yd = bp * uy[jd]
+    rya, gxa = _strip_consts(params, p, ya)
+    ryb, gxb = _strip_consts(params, p, yb)
+    ryc, gxc = _strip_consts(params, p, yc)
+    ryd, gxd = _strip_consts(params, p, yd)
+    qxa = zero
+    qya = zero
+    ia = int(0)
+    pwa = zero
+    wra = zero
+    qxb = zero
+    qyb = zero
+    ib = int(0)
+    pwb = zero
+    wrb = zero
+    qxc = zero
+    qyc = zero
+    ic = int(0)
+    pwc = zero
+    wrc = zero
+    qxd = zero
+    qyd = zero
+    id = int(0)
+    pwd = zero
+    wrd = zero
+    for k in range(nx):
+        i = nx - 1 - k
         xc = a * ux[i]
-        nqx, nqy, sx, sy, pw, sl, inside = fastsim_cell(
-            xc, yj, zero, ry, gx, params, p, bound_mode, scheme, qx, qy, prev_in)
-        if inside == 1:
-            spw = spw + pw
-            if law != LAW_NONE:
-                slide = zero
-                if sl == 1:
-                    slide = wp.sqrt(sx * sx + sy * sy)
-                swr = swr + cell_wear(law, lawp, p0[p] * upr[i, j], slide, pw, Vp)
-        qx = nqx
-        qy = nqy
-        prev_in = inside
-    dx = params[p, 12]
-    # the strip width as the reference mapping takes it (the spacing of the mapped strip centres)
-    dy = bp * uy[1] - bp * uy[0]
-    sm = s_contact[p] + yj
-    if mirror[p] != 0:
-        dy = bp * uy[ny - 1] - bp * uy[ny - 2]
-        sm = s_contact[p] - yj
-    half = wp.float64(0.5) * dy
-    total = weight[p] * (spw * dx) * dy
-    if total != zero:
-        _add_to_bins(out, row[p], edges, sm - half, sm + half, total)
-    if law != LAW_NONE:
-        total = weight[p] * (swr * dx) * dy
-        if total != zero:
-            _add_to_bins(out, row[p] + wear_row, edges, sm - half, sm + half, total)
+        qxa, qya, ia, pwa, wra = _wear_cell(xc, ya, rya, gxa, i, ja, params, p, bound_mode, scheme, law,
+                                            lawp, pp, upr, qxa, qya, ia, pwa, wra)
+        qxb, qyb, ib, pwb, wrb = _wear_cell(xc, yb, ryb, gxb, i, jb, params, p, bound_mode, scheme, law,
+                                            lawp, pp, upr, qxb, qyb, ib, pwb, wrb)
+        qxc, qyc, ic, pwc, wrc = _wear_cell(xc, yc, ryc, gxc, i, jc, params, p, bound_mode, scheme, law,
+                                            lawp, pp, upr, qxc, qyc, ic, pwc, wrc)
+        qxd, qyd, id, pwd, wrd = _wear_cell(xc, yd, ryd, gxd, i, jd, params, p, bound_mode, scheme, law,
+                                            lawp, pp, upr, qxd, qyd, id, pwd, wrd)
+    _wear_strip_out(ja, pwa, wra, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
+                    out, ramp, cover)
+    if j0 + 1 < ny:
+        _wear_strip_out(jb, pwb, wrb, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
+                        out, ramp, cover)
+    if j0 + 2 < ny:
+        _wear_strip_out(jc, pwc, wrc, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
+                        out, ramp, cover)
+    if j0 + 3 < ny:
+        _wear_strip_out(jd, pwd, wrd, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
+                        out, ramp, cover)

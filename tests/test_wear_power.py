@@ -141,3 +141,67 @@ def test_fastsim_patches_equal_hertz_patch():
     _, P_ref = strip_power(fastsim_forces(ref, cr, mu=MU, V=V, device="cpu"))
     _, P_got = strip_power(fastsim_forces(got, cr, mu=MU, V=V, device="cpu"))
     np.testing.assert_allclose(P_got, P_ref, rtol=1e-10, atol=1e-12 * P_ref.max())
+
+
+def _overlap_reference(lo, hi, total, rows, n_rows, edges):
+    """Bin amounts by brute force: every interval's overlap with every bin (the end bins
+    reaching out past the grid ends), in numpy, for the kernels' ramp-and-ends binning."""
+    e0 = np.repeat(edges[:-1][None, :], lo.size, 0)
+    e1 = np.repeat(edges[1:][None, :], lo.size, 0)
+    e0[:, 0] = np.minimum(e0[:, 0], lo)
+    e1[:, -1] = np.maximum(e1[:, -1], hi)
+    ov = np.clip(np.minimum(hi[:, None], e1) - np.maximum(lo[:, None], e0), 0.0, None)
+    out = np.zeros((n_rows, edges.size - 1))
+    np.add.at(out, rows, total[:, None] * ov / (hi - lo)[:, None])
+    return out
+
+
+def test_binning_is_the_exact_overlap_on_a_fine_irregular_grid():
+    # strips 0.2-2 mm wide on an irregular grid of 8-30 um bins (each strip covers 7-250
+    # bins), some past either end of the grid, in several rows: the kernel's density times
+    # the bin widths equals the brute-force overlaps to round-off (1e-13 of the largest bin),
+    # bins no strip covers are exactly zero, and rows in any order give the same
+    rng = np.random.default_rng(11)
+    s_grid = np.cumsum(rng.uniform(8e-6, 30e-6, 5000))
+    n, ny = 40, 6
+    half_w = rng.uniform(0.6e-3, 6e-3, n)
+    y = np.linspace(-1.0, 1.0, ny)[None, :] * half_w[:, None] * (1 - 1 / ny)
+    P = rng.uniform(0.0, 50.0, (n, ny))
+    P[:5] = 0.0                                            # patches without power add nothing
+    s_c = rng.uniform(s_grid[0] - 4e-3, s_grid[-1] + 4e-3, n)
+    rows = rng.integers(0, 3, n)
+    edges, widths = profile_bins(s_grid)
+    d = accumulate_on_profile(y, P, s_c, 0.0, s_grid, rows=rows, n_rows=3, device="cpu")
+    dy = y[:, 1] - y[:, 0]
+    lo = (s_c[:, None] + y - dy[:, None] / 2).ravel()
+    ref = _overlap_reference(lo, lo + np.repeat(dy, ny), (P * dy[:, None]).ravel(), np.repeat(rows, ny), 3,
+                             edges)
+    amount = d * widths
+    np.testing.assert_allclose(amount, ref, rtol=0, atol=1e-13 * ref.max())
+    assert np.all(amount[ref == 0.0] == 0.0) and (ref == 0.0).sum() > 100
+    back = accumulate_on_profile(y[::-1], P[::-1], s_c[::-1], 0.0, s_grid, rows=rows[::-1], n_rows=3,
+                                 device="cpu")
+    np.testing.assert_allclose(back, d, rtol=1e-13, atol=1e-13 * d.max())
+
+
+def test_fused_kernel_four_strips_per_thread_is_bit_identical():
+    # the CPU default (four strips marched in lock step per thread) and one strip per thread give
+    # the same bits on the CPU, also where ny is no multiple of four, with a wear law, mirrored
+    # patches and rows in no order
+    from railwear.wear import make_law
+    from railwear.wear.power import fastsim_on_profile
+
+    rng = np.random.default_rng(12)
+    n = 300
+    args = (rng.uniform(2e-3, 8e-3, n), rng.uniform(2e-3, 8e-3, n), rng.uniform(2e4, 1e5, n),
+            np.stack([rng.normal(0, 2e-3, n), rng.normal(0, 2e-3, n), rng.normal(0, 1.0, n)], 1),
+            rng.uniform(-0.02, 0.02, n), np.linspace(-0.03, 0.03, 3001))
+    for ny in (8, 11):
+        kw = dict(mu=0.3, V=40.0, nx=10, ny=ny, law=make_law("archard_kth"), mirror=rng.random(n) < 0.5,
+                  rows=rng.integers(0, 4, n), n_rows=4, device="cpu")
+        one = fastsim_on_profile(*args, kernel="strips", **kw)
+        four = fastsim_on_profile(*args, kernel="strips4", **kw)
+        assert one.shape == (2, 4, 3001) and one[0].max() > 0 and one[1].max() > 0
+        np.testing.assert_array_equal(four, one)
+    with pytest.raises(ParameterError, match="kernel"):
+        fastsim_on_profile(*args, kernel="patches", **kw)

@@ -205,9 +205,9 @@ class IntegratorSettings:
 
     method: str = quantity("rk12", None, "integration method: 'rk12', 'rk23' (adaptive), 'heun', 'euler', "
                            "'smoothed' (fixed step)", choices=("rk12", "rk23", "heun", "euler", "smoothed"))
-    rtol: float = quantity(0.1, "", "relative tolerance on the wear depth (adaptive methods)", nonneg=True,
+    rtol: float = quantity(0.03, "", "relative tolerance on the wear depth (adaptive methods)", nonneg=True,
                            bounds=(0.0, 100.0))
-    atol: float = quantity(2.0e-5, "m", "absolute tolerance on the wear depth (adaptive methods)",
+    atol: float = quantity(5.0e-6, "m", "absolute tolerance on the wear depth (adaptive methods)",
                            config_unit="mm", positive=True, bounds=(1.0e-15, 1.0e-2))
     first_step: float = quantity(5.0e5, "m", "first step (adaptive methods)", config_unit="km", positive=True,
                                  bounds=(MIN_STEP, MAX_DISTANCE))

@@ -27,7 +27,7 @@ from .._warp import cpu_threads as _cpu_count
 from .._warp import get_device, launch_parts, run_parts, warp
 from ..errors import ContactError, ParameterError
 from ..contact import fastsim_params, hertz_patch
-from ..kernels.wear import fastsim_wear_strips, strips_to_profile
+from ..kernels.wear import bins_to_density, fastsim_wear_strips, fastsim_wear_strips4, strips_to_profile
 from .laws import kernel_law
 
 __all__ = ["power_density", "patch_power", "strip_power", "profile_bins",
@@ -111,13 +111,23 @@ def _launch(y, dy, P, pw, dx, use_density, s_contact, scale, w, r, m, edges, wid
         return wp.array(np.ascontiguousarray(v), dtype=dt, device=dev)
 
     n, ny = y.shape
-    out = wp.zeros((m, edges.size - 1), dtype=f64, device=dev)
-    wp.launch(strips_to_profile, dim=n * ny,
-              inputs=[arr(y), arr(dy), arr(P), arr(pw), arr(dx), int(use_density), arr(s_contact),
-                      arr(scale), arr(w), arr(r, wp.int32), arr(edges)],
-              outputs=[out], device=dev)
-    dens = out.numpy() / widths[None, :]
-    return dens
+    return _binned(strips_to_profile, n * ny,
+                   [arr(y), arr(dy), arr(P), arr(pw), arr(dx), int(use_density), arr(s_contact),
+                    arr(scale), arr(w), arr(r, wp.int32), arr(edges)], m, widths, dev)
+
+
+def _binned(kernel, dim, inputs, rows, widths, dev):
+    """Launch a binning kernel (``railwear.kernels.wear``) of ``dim`` threads onto ``rows`` rows of
+    the bins of ``widths`` [m], then ``bins_to_density`` over its three outputs (the end bins'
+    amounts, the density ramp, the coverage count): the density per unit arc length, (rows, nb)."""
+    wp = warp()
+    nb = widths.size
+    out, ramp = (wp.zeros((rows, nb), dtype=wp.float64, device=dev) for _ in range(2))
+    cover = wp.zeros((rows, nb), dtype=wp.int32, device=dev)
+    wp.launch(kernel, dim=dim, inputs=inputs, outputs=[out, ramp, cover], device=dev)
+    wp.launch(bins_to_density, dim=rows, inputs=[out, ramp, cover, wp.array(widths, dtype=wp.float64, device=dev)],
+              device=dev)
+    return out.numpy()
 
 
 def accumulate_on_profile(y_patch, P, s_contact, angle, s_grid, weights=None, *, dy=None,
@@ -187,7 +197,7 @@ def accumulate_solution(solution, s_contact, angle, s_grid, weights=None, *, alo
 
 def fastsim_on_profile(a, b, N, creepage, s_contact, s_grid, *, mu, G=None, nu=None, V, nx, ny, weights=None,
                        mirror=None, rows=None, n_rows=None, bound="elliptic", scheme="accurate", law=None,
-                       device=None):
+                       device=None, kernel=None):
     """FASTSIM on Hertz patches, their strip power (and cell-wise wear rate) summed onto a
     profile arc-length grid, in one kernel launch.
 
@@ -218,6 +228,10 @@ def fastsim_on_profile(a, b, N, creepage, s_contact, s_grid, *, mu, G=None, nu=N
     law : WearLaw, optional
         Also sum the law's depth rate cell by cell (:meth:`railwear.wear.WearLaw.cell_depth_rate`)
         integrated along x: the same as :func:`railwear.wear.strip_wear_rate` of the solved patches.
+    kernel : None, "strips" or "strips4"
+        One thread per strip (the default on CUDA) or per group of four strips marched in lock
+        step (the default on the CPU, where a launch runs its threads one after another: the four
+        independent recurrences overlap in the core's pipeline). The two give the same bits on the CPU.
 
     Returns
     -------
@@ -235,9 +249,20 @@ def fastsim_on_profile(a, b, N, creepage, s_contact, s_grid, *, mu, G=None, nu=N
     mode, lawp = kernel_law(law)
     u = hertz_patch(1.0, 1.0, 2.0 * np.pi / 3.0, nx=int(nx), ny=int(ny))    # the unit template (p0 = 1)
     p0 = 3.0 * N / (2.0 * np.pi * a * b)
+    if m > 1 and np.any(np.diff(r) < 0):
+        # the patches in the order of their rows (stable: each bin's adds keep their order), so that
+        # consecutive strips add to the same row's bins instead of jumping between rows in memory
+        order = np.argsort(r, kind="stable")
+        prm, b, p0, s_c, w, mir, r = (v[order] for v in (prm, b, p0, s_c, w, mir, r))
     wp = warp()
     dev = get_device(device)
     f64 = wp.float64
+    if kernel is None:
+        kernel = "strips" if dev.is_cuda else "strips4"
+    if kernel not in ("strips", "strips4"):
+        raise ParameterError(f"kernel must be None, 'strips' or 'strips4', got {kernel!r}")
+    fn, per_thread = (fastsim_wear_strips, 1) if kernel == "strips" else (fastsim_wear_strips4, 4)
+    threads = -(-int(ny) // per_thread)
 
     def arr(v, dt=f64):
         return wp.array(np.ascontiguousarray(v), dtype=dt, device=dev)
@@ -247,20 +272,18 @@ def fastsim_on_profile(a, b, N, creepage, s_contact, s_grid, *, mu, G=None, nu=N
     ew, lw = arr(edges), arr(lawp)
 
     def launch(sl):
-        out = wp.zeros((n_q * m, edges.size - 1), dtype=f64, device=dev)
-        wp.launch(fastsim_wear_strips, dim=(sl.stop - sl.start) * int(ny),
-                  inputs=[*consts, arr(prm[sl]), arr(b[sl]), arr(p0[sl]), int(bm), int(sc), int(mode), lw,
-                          arr(s_c[sl]), arr(w[sl]), arr(mir[sl], wp.int32), arr(r[sl], wp.int32), int(m), ew],
-                  outputs=[out], device=dev)
-        return out.numpy()
+        return _binned(fn, (sl.stop - sl.start) * threads,
+                       [*consts, arr(prm[sl]), arr(b[sl]), arr(p0[sl]), int(bm), int(sc), int(mode), lw,
+                        arr(s_c[sl]), arr(w[sl]), arr(mir[sl], wp.int32), arr(r[sl], wp.int32), int(m), ew],
+                       n_q * m, widths, dev)
 
     # a CPU launch runs on one core: a large batch is split over the cores (launch_parts), the
-    # parts' sums added in order (deterministic; the same as one launch to round-off)
+    # parts' densities added in order (deterministic; the same as one launch to round-off)
     parts = launch_parts(n, dev, max(1, _SPLIT_STRIPS // int(ny)), cores=_cpu_count())
     tot = None
     for q in run_parts(lambda i0, i1: launch(slice(i0, i1)), parts):
         tot = q if tot is None else tot + q
-    return (tot / widths[None, :]).reshape(n_q, m, -1)
+    return tot.reshape(n_q, m, -1)
 
 
 #: Least strips in each part of a CPU batch that :func:`fastsim_on_profile` splits over the cores
