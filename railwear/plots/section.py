@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from matplotlib.collections import PolyCollection
 from matplotlib.ticker import FixedLocator, FuncFormatter
 
 from ..errors import ParameterError
@@ -114,7 +115,10 @@ def _draw_side(ax, cur, w, shift=0.0, label=True):
     rY, rh = cur["rail"][w]
     wY, wh = cur["wheel"][w]
     top = (float(np.max(wh)) + _WHEEL_TOP) * 1e3
-    ax.fill((rY + shift) * 1e3, rh * 1e3, facecolor=_RAIL["face"], edgecolor="none", zorder=1)
+    # a collection, not ax.fill: a Polygon's data limits are updated segment by segment in Python
+    # (0.24 s for the 20,000 vertices of a fine rail grid), a collection's in one array operation
+    ax.add_collection(PolyCollection([np.column_stack([(rY + shift) * 1e3, rh * 1e3])], facecolors=_RAIL["face"],
+                                     edgecolors="none", zorder=1), autolim=True)
     ax.plot((rY + shift) * 1e3, rh * 1e3, color=_RAIL["edge"], lw=1.0, zorder=3, gid=f"rail-{side}",
             label="rail (inclined)" if label else None)
     order = np.argsort(wY)
