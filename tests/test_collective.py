@@ -23,7 +23,7 @@ from railwear.study import build_operator, load_config, read_results, run_study
 from railwear.wheelset import GRAVITY, Curve
 
 #: a reduced chain (coarse grids, a fixed 0.3 s window): about a second per evaluation
-FAST = dict(study={"distance": 20.0}, wheel={"resample": 1.0}, geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
+FAST = dict(integrator={"rtol": 0.1, "atol": 0.02}, study={"distance": 20.0}, wheel={"resample": 1.0}, geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
             dynamics={"averaging": "fixed", "t_transient": 0.3, "t_chunk": 0.15, "t_max": 0.3, "ensemble": 0},
             contact={"nx": 8, "ny": 8})
 

@@ -7,7 +7,7 @@ from railwear.plots import fig_compare_studies, study_label
 from railwear.study import read_results, run_study
 
 #: a reduced chain (coarse grids, a fixed 0.3 s window)
-FAST = dict(study={"distance": 20.0}, wheel={"resample": 1.0}, geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
+FAST = dict(integrator={"rtol": 0.1, "atol": 0.02}, study={"distance": 20.0}, wheel={"resample": 1.0}, geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
             dynamics={"averaging": "fixed", "t_transient": 0.3, "t_chunk": 0.15, "t_max": 0.3},
             contact={"nx": 8, "ny": 8}, output={"figures": False, "stage_figures": False})
 

@@ -14,7 +14,7 @@ from railwear.study import RAIL_RESULT_NAME, load_config, rail_population, read_
 from railwear.study.build import _profiles
 
 #: a reduced chain (coarse grids and profile grids, a fixed 0.3 s window): about a second per evaluation
-FAST = dict(study={"distance": 20.0, "wear": "rail"}, wheel={"resample": 1.0}, rail={"mgt": 0.2, "resample": 1.0},
+FAST = dict(integrator={"rtol": 0.1, "atol": 0.02}, study={"distance": 20.0, "wear": "rail"}, wheel={"resample": 1.0}, rail={"mgt": 0.2, "resample": 1.0},
             geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
             dynamics={"averaging": "fixed", "t_transient": 0.3, "t_chunk": 0.15, "t_max": 0.3},
             contact={"nx": 8, "ny": 8}, output={"figures": False, "stage_figures": False})

@@ -372,6 +372,7 @@ def _synthetic_config(distance_km, **sections):
     cfg["operator"]["kind"] = "synthetic"
     cfg["output"]["figures"] = False
     cfg["study"]["distance"] = float(distance_km)
+    cfg["integrator"].update(rtol=0.1, atol=0.02)   # the step counts below were set at these tolerances
     for sec, kv in sections.items():
         cfg[sec].update(kv)
     return cfg

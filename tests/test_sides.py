@@ -174,7 +174,7 @@ def test_left_curve_is_the_mirrored_right_curve_bit_for_bit():
 # stage 3: study.wheels = "each"
 # ---------------------------------------------------------------------------
 
-FAST = dict(study={"distance": 20.0, "wheels": "each"}, wheel={"resample": 1.0},
+FAST = dict(integrator={"rtol": 0.1, "atol": 0.02}, study={"distance": 20.0, "wheels": "each"}, wheel={"resample": 1.0},
             geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
             dynamics={"averaging": "fixed", "t_transient": 0.3, "t_chunk": 0.15, "t_max": 0.3,
                       "initial_state": [0.0, 0.0, 0.0, 0.0], "ensemble": 0},
