@@ -11,7 +11,8 @@
 #   suite   the whole test suite, 8 workers, CUDA as Warp's default device
 #   stages  bench_geometry, bench_patch, bench_dynamics and the default study,
 #           each on cuda:0 and on the host CPU in the same call
-#   devstudy / devbatch  the two halves of devices, each inside one device call's 600 s
+#   devstudy / devbatch  the two halves of devices, each inside one device call's 600 s (devstudy runs the
+#           default study with its figures off on cuda:0 and on the host CPU at the same time)
 #   devices the CUDA tests of every stage, the default study (`railwear run`) on cuda:0 and on the
 #           host CPU compared (benchmarks/compare_studies.py), and the batched dynamics on cuda:0
 #   devnonhertz  the normal problem's device path (its tests, bench_wear_loop.py --parts normal) and
@@ -65,13 +66,20 @@ devices() {  # default study on both devices, batched dynamics, then the CUDA te
     tests/test_batch_dynamics.py tests/test_ensemble.py tests/test_geometry.py tests/test_conicity.py \
     tests/test_fastsim.py tests/test_wear_power.py tests/test_curving.py tests/test_exact.py
 }
-devstudy() {  # the default study on cuda:0 and on the host CPU, compared (one device call)
-  step study_cuda 200 python3 -P -m railwear.cli run --device cuda:0 --out /tmp/study_cuda --no-progress
-  step study_cpu 200 python3 -P -m railwear.cli run --device cpu --out /tmp/study_cpu --no-progress
+devstudy() {  # the default study on cuda:0 and on the host CPU at the same time (figures off), compared
+  local d=/tmp/railwear-devstudy
+  mkdir -p "$d"
+  python3 -P -m railwear.cli run --print-config | sed -e 's/^figures = true/figures = false/' \
+    -e 's/^stage_figures = true/stage_figures = false/' > "$d/default.toml"
+  step study_cpu 240 python3 -P -m railwear.cli run "$d/default.toml" --device cpu --out /tmp/study_cpu --no-progress &
+  step study_cuda 240 python3 -P -m railwear.cli run "$d/default.toml" --device cuda:0 --out /tmp/study_cuda --no-progress
+  wait
   step compare 30 python3 benchmarks/compare_studies.py /tmp/study_cuda/study.h5 /tmp/study_cpu/study.h5
+  cp /tmp/study_cuda/timings.json "$OUT/timings_study_cuda.json" 2>/dev/null
+  cp /tmp/study_cpu/timings.json "$OUT/timings_study_cpu.json" 2>/dev/null
 }
 devbatch() {  # the batched dynamics on cuda:0 and the CUDA tests of every stage (one device call)
-  step batch_cuda 200 python3 benchmarks/bench_dynamics.py --device cuda:0 --time 2 --parts batch,many --batch 1,64,1024 \
+  step batch_cuda 240 python3 benchmarks/bench_dynamics.py --device cuda:0 --parts many,ensemble \
     --many 1024 --many-time 10 --speed 153
   step tests_cuda 240 python3 -P -m pytest -q -p no:cacheprovider -k "cuda or device" tests/test_cuda.py \
     tests/test_batch_dynamics.py tests/test_ensemble.py tests/test_geometry.py tests/test_conicity.py \
