@@ -360,3 +360,34 @@ def test_each_study_is_checkpointed_and_resumes_bit_identically(each_cfg, each_r
     assert a.keys() == b.keys()
     for k in a:
         assert a[k].shape == b[k].shape and a[k].tobytes() == b[k].tobytes(), f"{k} differs"
+
+
+def test_wheels_of_different_lengths_share_one_point_count(tmp_path):
+    """A new left wheel shorter than the right one (S1002 cut 4 mm short at its field side): with
+    wheel.resample > 0 both wheels lie on the finer one's number of intervals, each evenly over
+    its own length (spacing at most wheel.resample, the right one's exactly as resampled alone), so
+    a study with wheels = "each" builds; with wheel.resample = 0 and files of unequal point counts
+    the config error names wheel.left."""
+    from railwear.errors import ConfigError
+    from railwear.study import load_config
+    from railwear.study.build import _profiles
+
+    full = profiles.s1002().resampled(1e-4)
+    keep = full.y < full.y.max() - 4e-3
+    short = tmp_path / "s1002_short.csv"
+    profiles.save(profiles.from_points(full.y[keep], full.z[keep], kind="wheel", name="short"), short)
+    cfg = load_config({**FAST, "wheel": {"resample": 1.0, "left": str(short)}})
+    (left, right), _ = _profiles(cfg)
+    alone = profiles.s1002().resampled(1e-3)
+    assert left.n == right.n == alone.n and left.length < right.length - 3e-3
+    np.testing.assert_allclose(np.diff(right.s), alone.length / (alone.n - 1), rtol=1e-9)
+    np.testing.assert_allclose(np.diff(left.s), left.length / (left.n - 1), rtol=1e-9)
+    assert np.diff(left.s).max() <= 1e-3 + 1e-12
+    op, ev = _evaluate({**FAST, "wheel": {"resample": 1.0, "left": str(short)}})
+    assert op.n_state == 2 * right.n and np.all(np.isfinite(ev.power)) and ev.power.max() > 0
+    cut = tmp_path / "s1002_cut.csv"
+    profiles.save(profiles.from_points(full.y[keep][::3], full.z[keep][::3], kind="wheel", name="cut"), cut)
+    right_file = tmp_path / "s1002_full.csv"
+    profiles.save(full, right_file)
+    with pytest.raises(ConfigError, match=r"wheel\.left"):
+        _profiles(load_config({**FAST, "wheel": {"resample": 0.0, "left": str(cut), "right": str(right_file)}}))

@@ -36,9 +36,12 @@ def build_law(cfg: StudyConfig, mu=None):
     return make_law("usfd", patch_length=cfg.si("wear", "patch_length"), density=cfg.si("wear", "density"))
 
 
-def _wheel(cfg: StudyConfig, name):
-    """The (resampled) wheel profile ``name`` (a standard one or a file) of a config."""
+def _wheel(cfg: StudyConfig, name, n=None):
+    """The wheel profile ``name`` (a standard one or a file) of a config, resampled at ``wheel.resample``
+    (or, with ``n``, on ``n`` equal arc-length intervals)."""
     wheel = profiles.s1002() if name == "s1002" else profiles.load(name, kind="wheel", units=cfg["wheel"]["units"])
+    if n is not None:
+        return wheel.resampled(wheel.length / n)
     ds = cfg.si("wheel", "resample")
     return wheel.resampled(ds) if ds and ds > 0 else wheel
 
@@ -67,9 +70,16 @@ def _profiles(cfg: StudyConfig):
     pair where the config gives the sides their own (``wheel.left``, ``rail.right``, ...)."""
     wheel = _sides(cfg, "wheel", _wheel)
     if isinstance(wheel, tuple) and wheel[0].n != wheel[1].n:
-        raise ConfigError(f"wheel.left: the two new wheels have {wheel[0].n} and {wheel[1].n} points on their wear "
-                          "grids; wheels that wear on their own grids need the same count (profiles of one arc "
-                          "length, or wheel.resample = 0 with files of equal point counts)")
+        ds = cfg.si("wheel", "resample")
+        if not (ds and ds > 0):
+            raise ConfigError(f"wheel.left: the two new wheels have {wheel[0].n} and {wheel[1].n} points on their "
+                              "wear grids; wheels that wear on their own grids need the same count (files of equal "
+                              "point counts with wheel.resample = 0, or a wheel.resample > 0)")
+        # wheels of different arc lengths: both on the finer one's number of intervals, each evenly
+        # over its own length (spacings at most wheel.resample)
+        n = max(w.n for w in wheel) - 1
+        t = cfg["wheel"]
+        wheel = tuple(_wheel(cfg, t.get(side) or t["profile"], n=n) for side in ("left", "right"))
     return wheel, _sides(cfg, "rail", _rail)
 
 

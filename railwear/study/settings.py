@@ -142,7 +142,9 @@ class WheelSettings:
                                  "needs study.wheels = 'each'")
     units: str = quantity("mm", None, "length unit of a profile file", choices=("mm", "m"))
     resample: float = quantity(0.5e-3, "m", "arc-length spacing of the wear grid (0 keeps the profile's own "
-                               "grid)", config_unit="mm", nonneg=True, bounds=(0.0, 2.0e-3))
+                               "grid; wheels of their own and of different lengths both take the finer one's "
+                               "point count, each spaced evenly over its own length)", config_unit="mm",
+                               nonneg=True, bounds=(0.0, 2.0e-3))
 
 
 @dataclass(frozen=True)
