@@ -15,6 +15,7 @@
 #           default study with its figures off on cuda:0 and on the host CPU at the same time)
 #   devices the CUDA tests of every stage, the default study (`railwear run`) on cuda:0 and on the
 #           host CPU compared (benchmarks/compare_studies.py), and the batched dynamics on cuda:0
+#   devfirst  devstudy, then the batch of devbatch without its tests (what a short lease should run first)
 #   devnonhertz  the normal problem's device path (its tests, bench_wear_loop.py --parts normal) and
 #           the default study at 10 km with normal = "numerical", tangential = "exact" against
 #           hertz + fastsim, both on cuda:0, compared (one device call of at most ~500 s)
@@ -77,6 +78,11 @@ devstudy() {  # the default study on cuda:0 and on the host CPU at the same time
   step compare 30 python3 benchmarks/compare_studies.py /tmp/study_cuda/study.h5 /tmp/study_cpu/study.h5
   cp /tmp/study_cuda/timings.json "$OUT/timings_study_cuda.json" 2>/dev/null
   cp /tmp/study_cpu/timings.json "$OUT/timings_study_cpu.json" 2>/dev/null
+}
+devfirst() {  # a short lease: the default study on both devices, then the batch of 1,024 trajectories
+  devstudy
+  step batch_cuda 200 python3 benchmarks/bench_dynamics.py --device cuda:0 --parts many,ensemble \
+    --many 1024 --many-time 10 --speed 153
 }
 devbatch() {  # the batched dynamics on cuda:0 and the CUDA tests of every stage (one device call)
   step batch_cuda 240 python3 benchmarks/bench_dynamics.py --device cuda:0 --parts many,ensemble \
