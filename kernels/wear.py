@@ -176,88 +176,93 @@ def strips_to_profile(
         _add_to_bins(out, ramp, cover, row[p], edges, sm - half, sm + half, total)
 
 
+@wp.struct
+class HertzStrips:
+    """The inputs of the fused kernels: the unit template (ux, uy: cell centres of the unit
+    square's grid; upr: the unit Hertz pressure shape), per patch the FASTSIM constants (params,
+    ``railwear.kernels.fastsim.fastsim_cell``), lateral semi-axis b [m], peak pressure p0 [Pa],
+    contact point's arc length s_contact [m], weight, mirror flag and output row; the bound and
+    scheme of FASTSIM, the wear law (LAW_*) and its parameters lawp, the wear rows' offset wear_row
+    and the profile bins' edges [m]."""
+
+    ux: wp.array(dtype=wp.float64)
+    uy: wp.array(dtype=wp.float64)
+    upr: wp.array2d(dtype=wp.float64)
+    params: wp.array2d(dtype=wp.float64)
+    b: wp.array(dtype=wp.float64)
+    p0: wp.array(dtype=wp.float64)
+    bound_mode: int
+    scheme: int
+    law: int
+    lawp: wp.array(dtype=wp.float64)
+    s_contact: wp.array(dtype=wp.float64)
+    weight: wp.array(dtype=wp.float64)
+    mirror: wp.array(dtype=wp.int32)
+    row: wp.array(dtype=wp.int32)
+    wear_row: int
+    edges: wp.array(dtype=wp.float64)
+
+
 @wp.func
-def _wear_cell(xc: wp.float64, yj: wp.float64, ry: wp.float64, gx: wp.float64, i: int, j: int,
-               params: wp.array2d(dtype=wp.float64), p: int, bound_mode: int, scheme: int, law: int,
-               lawp: wp.array(dtype=wp.float64), p0: wp.float64, upr: wp.array2d(dtype=wp.float64),
-               qx: wp.float64, qy: wp.float64, prev_in: int, spw: wp.float64, swr: wp.float64):
+def _wear_cell(xc: wp.float64, yj: wp.float64, ry: wp.float64, gx: wp.float64, i: int, j: int, p: int,
+               H: HertzStrips, qx: wp.float64, qy: wp.float64, prev_in: int, spw: wp.float64, swr: wp.float64):
     # one FASTSIM cell of a Hertz strip, its power (and the law's wear rate) added to the strip sums
     nqx, nqy, sx, sy, pw, sl, inside = fastsim_cell(
-        xc, yj, wp.float64(0.0), ry, gx, params, p, bound_mode, scheme, qx, qy, prev_in)
+        xc, yj, wp.float64(0.0), ry, gx, H.params, p, H.bound_mode, H.scheme, qx, qy, prev_in)
     if inside == 1:
         spw = spw + pw
-        if law != LAW_NONE:
+        if H.law != LAW_NONE:
             slide = wp.float64(0.0)
             if sl == 1:
                 slide = wp.sqrt(sx * sx + sy * sy)
-            swr = swr + cell_wear(law, lawp, p0 * upr[i, j], slide, pw, params[p, 9])
+            swr = swr + cell_wear(H.law, H.lawp, H.p0[p] * H.upr[i, j], slide, pw, H.params[p, 9])
     return nqx, nqy, inside, spw, swr
 
 
 @wp.func
-def _wear_strip_out(j: int, spw: wp.float64, swr: wp.float64, uy: wp.array(dtype=wp.float64), bp: wp.float64,
-                    params: wp.array2d(dtype=wp.float64), p: int, law: int, s_contact: wp.array(dtype=wp.float64),
-                    weight: wp.array(dtype=wp.float64), mirror: wp.array(dtype=wp.int32),
-                    row: wp.array(dtype=wp.int32), wear_row: int, edges: wp.array(dtype=wp.float64),
+def _wear_strip_out(j: int, spw: wp.float64, swr: wp.float64, p: int, H: HertzStrips,
                     out: wp.array2d(dtype=wp.float64), ramp: wp.array2d(dtype=wp.float64),
                     cover: wp.array2d(dtype=wp.int32)):
     # a finished strip's power (row ``row``) and wear rate (row ``row + wear_row``) onto the bins
     # at s = s_contact +- y (minus on mirrored patches)
-    ny = uy.shape[0]
+    ny = H.uy.shape[0]
     zero = wp.float64(0.0)
-    yj = bp * uy[j]
-    dx = params[p, 12]
+    bp = H.b[p]
+    yj = bp * H.uy[j]
+    dx = H.params[p, 12]
     # the strip width as the reference mapping takes it (the spacing of the mapped strip centres)
-    dy = bp * uy[1] - bp * uy[0]
-    sm = s_contact[p] + yj
-    if mirror[p] != 0:
-        dy = bp * uy[ny - 1] - bp * uy[ny - 2]
-        sm = s_contact[p] - yj
+    dy = bp * H.uy[1] - bp * H.uy[0]
+    sm = H.s_contact[p] + yj
+    if H.mirror[p] != 0:
+        dy = bp * H.uy[ny - 1] - bp * H.uy[ny - 2]
+        sm = H.s_contact[p] - yj
     half = wp.float64(0.5) * dy
-    total = weight[p] * (spw * dx) * dy
+    total = H.weight[p] * (spw * dx) * dy
     if total != zero:
-        _add_to_bins(out, ramp, cover, row[p], edges, sm - half, sm + half, total)
-    if law != LAW_NONE:
-        total = weight[p] * (swr * dx) * dy
+        _add_to_bins(out, ramp, cover, H.row[p], H.edges, sm - half, sm + half, total)
+    if H.law != LAW_NONE:
+        total = H.weight[p] * (swr * dx) * dy
         if total != zero:
-            _add_to_bins(out, ramp, cover, row[p] + wear_row, edges, sm - half, sm + half, total)
+            _add_to_bins(out, ramp, cover, H.row[p] + H.wear_row, H.edges, sm - half, sm + half, total)
 
 
 @wp.kernel
 def fastsim_wear_strips(
-    ux: wp.array(dtype=wp.float64),
-    uy: wp.array(dtype=wp.float64),
-    upr: wp.array2d(dtype=wp.float64),
-    params: wp.array2d(dtype=wp.float64),
-    b: wp.array(dtype=wp.float64),
-    p0: wp.array(dtype=wp.float64),
-    bound_mode: int,
-    scheme: int,
-    law: int,
-    lawp: wp.array(dtype=wp.float64),
-    s_contact: wp.array(dtype=wp.float64),
-    weight: wp.array(dtype=wp.float64),
-    mirror: wp.array(dtype=wp.int32),
-    row: wp.array(dtype=wp.int32),
-    wear_row: int,
-    edges: wp.array(dtype=wp.float64),
+    H: HertzStrips,
     out: wp.array2d(dtype=wp.float64),
     ramp: wp.array2d(dtype=wp.float64),
     cover: wp.array2d(dtype=wp.int32),
 ):
-    # one thread per (patch, strip) of Hertz patches on the unit template (ux, uy: cell centres
-    # of the unit square's grid; upr: the unit Hertz pressure shape): x = a ux, y = b uy
+    # one thread per (patch, strip) of Hertz patches on the unit template: x = a ux, y = b uy
     tid = wp.tid()
-    ny = uy.shape[0]
-    nx = ux.shape[0]
+    ny = H.uy.shape[0]
+    nx = H.ux.shape[0]
     p = tid // ny
     j = tid - p * ny
     zero = wp.float64(0.0)
-    a = params[p, 11]
-    bp = b[p]
-    pp = p0[p]
-    yj = bp * uy[j]
-    ry, gx = _strip_consts(params, p, yj)
+    a = H.params[p, 11]
+    yj = H.b[p] * H.uy[j]
+    ry, gx = _strip_consts(H.params, p, yj)
     qx = zero
     qy = zero
     prev_in = int(0)
@@ -265,30 +270,13 @@ def fastsim_wear_strips(
     swr = zero
     for k in range(nx):
         i = nx - 1 - k
-        qx, qy, prev_in, spw, swr = _wear_cell(a * ux[i], yj, ry, gx, i, j, params, p, bound_mode, scheme, law,
-                                               lawp, pp, upr, qx, qy, prev_in, spw, swr)
-    _wear_strip_out(j, spw, swr, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
-                    out, ramp, cover)
+        qx, qy, prev_in, spw, swr = _wear_cell(a * H.ux[i], yj, ry, gx, i, j, p, H, qx, qy, prev_in, spw, swr)
+    _wear_strip_out(j, spw, swr, p, H, out, ramp, cover)
 
 
 @wp.kernel
 def fastsim_wear_strips4(
-    ux: wp.array(dtype=wp.float64),
-    uy: wp.array(dtype=wp.float64),
-    upr: wp.array2d(dtype=wp.float64),
-    params: wp.array2d(dtype=wp.float64),
-    b: wp.array(dtype=wp.float64),
-    p0: wp.array(dtype=wp.float64),
-    bound_mode: int,
-    scheme: int,
-    law: int,
-    lawp: wp.array(dtype=wp.float64),
-    s_contact: wp.array(dtype=wp.float64),
-    weight: wp.array(dtype=wp.float64),
-    mirror: wp.array(dtype=wp.int32),
-    row: wp.array(dtype=wp.int32),
-    wear_row: int,
-    edges: wp.array(dtype=wp.float64),
+    H: HertzStrips,
     out: wp.array2d(dtype=wp.float64),
     ramp: wp.array2d(dtype=wp.float64),
     cover: wp.array2d(dtype=wp.int32),
@@ -298,27 +286,26 @@ def fastsim_wear_strips4(
     # (as railwear.kernels.fastsim.fastsim_strips4); strips beyond ny repeat the last one and
     # are not binned. The same cells in the same order: bit-identical to fastsim_wear_strips.
     tid = wp.tid()
-    ny = uy.shape[0]
-    nx = ux.shape[0]
+    ny = H.uy.shape[0]
+    nx = H.ux.shape[0]
     ng = (ny + 3) // 4
     p = tid // ng
     j0 = (tid - p * ng) * 4
     zero = wp.float64(0.0)
-    a = params[p, 11]
-    bp = b[p]
-    pp = p0[p]
+    a = H.params[p, 11]
+    bp = H.b[p]
     ja = j0
     jb = wp.min(j0 + 1, ny - 1)
     jc = wp.min(j0 + 2, ny - 1)
     jd = wp.min(j0 + 3, ny - 1)
-    ya = bp * uy[ja]
-    yb = bp * uy[jb]
-    yc = bp * uy[jc]
-    yd = bp * uy[jd]
-    rya, gxa = _strip_consts(params, p, ya)
-    ryb, gxb = _strip_consts(params, p, yb)
-    ryc, gxc = _strip_consts(params, p, yc)
-    ryd, gxd = _strip_consts(params, p, yd)
+    ya = bp * H.uy[ja]
+    yb = bp * H.uy[jb]
+    yc = bp * H.uy[jc]
+    yd = bp * H.uy[jd]
+    rya, gxa = _strip_consts(H.params, p, ya)
+    ryb, gxb = _strip_consts(H.params, p, yb)
+    ryc, gxc = _strip_consts(H.params, p, yc)
+    ryd, gxd = _strip_consts(H.params, p, yd)
     qxa = zero
     qya = zero
     ia = int(0)
@@ -341,23 +328,15 @@ def fastsim_wear_strips4(
     wrd = zero
     for k in range(nx):
         i = nx - 1 - k
-        xc = a * ux[i]
-        qxa, qya, ia, pwa, wra = _wear_cell(xc, ya, rya, gxa, i, ja, params, p, bound_mode, scheme, law,
-                                            lawp, pp, upr, qxa, qya, ia, pwa, wra)
-        qxb, qyb, ib, pwb, wrb = _wear_cell(xc, yb, ryb, gxb, i, jb, params, p, bound_mode, scheme, law,
-                                            lawp, pp, upr, qxb, qyb, ib, pwb, wrb)
-        qxc, qyc, ic, pwc, wrc = _wear_cell(xc, yc, ryc, gxc, i, jc, params, p, bound_mode, scheme, law,
-                                            lawp, pp, upr, qxc, qyc, ic, pwc, wrc)
-        qxd, qyd, id, pwd, wrd = _wear_cell(xc, yd, ryd, gxd, i, jd, params, p, bound_mode, scheme, law,
-                                            lawp, pp, upr, qxd, qyd, id, pwd, wrd)
-    _wear_strip_out(ja, pwa, wra, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
-                    out, ramp, cover)
+        xc = a * H.ux[i]
+        qxa, qya, ia, pwa, wra = _wear_cell(xc, ya, rya, gxa, i, ja, p, H, qxa, qya, ia, pwa, wra)
+        qxb, qyb, ib, pwb, wrb = _wear_cell(xc, yb, ryb, gxb, i, jb, p, H, qxb, qyb, ib, pwb, wrb)
+        qxc, qyc, ic, pwc, wrc = _wear_cell(xc, yc, ryc, gxc, i, jc, p, H, qxc, qyc, ic, pwc, wrc)
+        qxd, qyd, id, pwd, wrd = _wear_cell(xc, yd, ryd, gxd, i, jd, p, H, qxd, qyd, id, pwd, wrd)
+    _wear_strip_out(ja, pwa, wra, p, H, out, ramp, cover)
     if j0 + 1 < ny:
-        _wear_strip_out(jb, pwb, wrb, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
-                        out, ramp, cover)
+        _wear_strip_out(jb, pwb, wrb, p, H, out, ramp, cover)
     if j0 + 2 < ny:
-        _wear_strip_out(jc, pwc, wrc, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
-                        out, ramp, cover)
+        _wear_strip_out(jc, pwc, wrc, p, H, out, ramp, cover)
     if j0 + 3 < ny:
-        _wear_strip_out(jd, pwd, wrd, uy, bp, params, p, law, s_contact, weight, mirror, row, wear_row, edges,
-                        out, ramp, cover)
+        _wear_strip_out(jd, pwd, wrd, p, H, out, ramp, cover)

@@ -27,7 +27,7 @@ from .._warp import cpu_threads as _cpu_count
 from .._warp import get_device, launch_parts, run_parts, warp
 from ..errors import ContactError, ParameterError
 from ..contact import fastsim_params, hertz_patch
-from ..kernels.wear import bins_to_density, fastsim_wear_strips, fastsim_wear_strips4, strips_to_profile
+from ..kernels.wear import HertzStrips, bins_to_density, fastsim_wear_strips, fastsim_wear_strips4, strips_to_profile
 from .laws import kernel_law
 
 __all__ = ["power_density", "patch_power", "strip_power", "profile_bins",
@@ -268,14 +268,15 @@ def fastsim_on_profile(a, b, N, creepage, s_contact, s_grid, *, mu, G=None, nu=N
         return wp.array(np.ascontiguousarray(v), dtype=dt, device=dev)
 
     n_q = 1 if law is None else 2
-    consts = [arr(u.x[0]), arr(u.y[0]), arr(u.pressure[0])]
-    ew, lw = arr(edges), arr(lawp)
+    consts = dict(ux=arr(u.x[0]), uy=arr(u.y[0]), upr=arr(u.pressure[0]), bound_mode=int(bm), scheme=int(sc),
+                  law=int(mode), lawp=arr(lawp), wear_row=int(m), edges=arr(edges))
 
     def launch(sl):
-        return _binned(fn, (sl.stop - sl.start) * threads,
-                       [*consts, arr(prm[sl]), arr(b[sl]), arr(p0[sl]), int(bm), int(sc), int(mode), lw,
-                        arr(s_c[sl]), arr(w[sl]), arr(mir[sl], wp.int32), arr(r[sl], wp.int32), int(m), ew],
-                       n_q * m, widths, dev)
+        H = HertzStrips()
+        for k, v in dict(consts, params=arr(prm[sl]), b=arr(b[sl]), p0=arr(p0[sl]), s_contact=arr(s_c[sl]),
+                         weight=arr(w[sl]), mirror=arr(mir[sl], wp.int32), row=arr(r[sl], wp.int32)).items():
+            setattr(H, k, v)
+        return _binned(fn, (sl.stop - sl.start) * threads, [H], n_q * m, widths, dev)
 
     # a CPU launch runs on one core: a large batch is split over the cores (launch_parts), the
     # parts' densities added in order (deterministic; the same as one launch to round-off)
