@@ -576,3 +576,35 @@ def test_default_study_end_to_end_reduced(tmp_path):
     for name in ("wear_profiles.png", "power_map.png", "conicity.png", "geometry_final/delta_r.png",
                  "hunting_initial.png", "phase_final.png"):
         assert (tmp_path / name).exists(), name
+
+
+def test_diagnostics_only_where_an_evaluation_can_be_a_state(tmp_path, monkeypatch):
+    """rk12 is not FSAL: the stage at the end of a trial step only predicts, so the profile's
+    diagnostics (conicity here) are computed in the evaluations at the states alone, one per
+    recorded state, and the history holds them at every state; the operator's own default
+    (``diagnose``) is back on after the run."""
+    from railwear.evolution import operators
+
+    calls = []
+    real = operators.equivalent_conicity
+
+    def counted(*a, **kw):
+        calls.append(1)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(operators, "equivalent_conicity", counted)
+    cfg = load_config(None).replace(
+        study={"distance": 30.0}, wheel={"resample": 1.0}, geometry={"n_y": 31, "n_yaw": 3, "grid": 0.2},
+        dynamics={"averaging": "fixed", "t_transient": 0.3, "t_chunk": 0.15, "t_max": 0.3, "ensemble": 0},
+        contact={"nx": 8, "ny": 8}, output={"figures": False, "stage_figures": False},
+        integrator={"method": "rk12", "rtol": 0.1, "atol": 0.02, "first_step": 10.0})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RailwearWarning)
+        res = run_study(cfg, outdir=tmp_path, progress=False, device="cpu")
+    r = read_results(res.path)
+    n_rec, n_evals = r["distance"].size, int(r["n_evals"][-1])
+    assert n_rec >= 3 and n_evals > n_rec
+    assert len(calls) == n_rec and np.all(np.isfinite(r["info"]["conicity"]))
+    assert operators.WearOperator.diagnose is True

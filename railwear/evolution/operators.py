@@ -487,10 +487,18 @@ class WearOperator(PowerOperator):
         """(n_ws, n) each wheelset's mean power [W/m^2] of ``wp`` on the reference grid."""
         return np.array([self._to_reference(P, np.asarray(wp.s)) for P in np.asarray(wp.info["wheelset_power"])])
 
+    #: Whether :meth:`power` computes the profile's diagnostics (conicity, contact positions, wheel
+    #: measures). A study's runner turns it off for the evaluations that cannot become a recorded
+    #: state (the stages of a step of a method that is not FSAL), whose diagnostics nobody reads.
+    diagnose = True
+
     def _diagnostics(self, geo, worn, info, w=None) -> None:
         """The profile's diagnostics into ``info``: ``contact_s``, ``rolling_radius_difference``,
         ``conicity`` and the wheel measures (:meth:`power`; of the two worn wheels ``worn`` and the
-        mean wheel of the state ``w`` with ``wheels="each"``); a failure is recorded, never raised."""
+        mean wheel of the state ``w`` with ``wheels="each"``); a failure is recorded, never raised.
+        Nothing when :attr:`diagnose` is off."""
+        if not self.diagnose:
+            return
         if isinstance(worn, tuple):
             side_measures(worn, self.new_wheels, info)
             worn = self.worn_profile(w)

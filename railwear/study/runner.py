@@ -207,7 +207,9 @@ class _Recorder:
     distance, on the evaluation of the accepted state there: in the evaluations at the
     states, and in the stages of a step only when the last one becomes the next state's
     (an FSAL method), never in a stage that only predicts (rk12 and Heun evaluate a stage
-    at the final distance before the final state)."""
+    at the final distance before the final state). The profile's diagnostics
+    (``WearOperator.diagnose``) run in the same evaluations only: the history records them
+    at the states."""
 
     def __init__(self, op, hist, fsal):
         self.op, self.hist, self.fsal = op, hist, bool(fsal)
@@ -229,8 +231,12 @@ class _Recorder:
     def evaluate(self, d, w):
         log = getattr(self.op, "evaluation_log", None)
         n_log = len(log) if log is not None else 0
+        may_be_state = not self.in_step or self.fsal
         if self.checks:
-            self.op.uniqueness_at = self._pending() if (not self.in_step or self.fsal) else ()
+            self.op.uniqueness_at = self._pending() if may_be_state else ()
+        diagnose = getattr(self.op, "diagnose", None)
+        if diagnose is not None:
+            self.op.diagnose = may_be_state
         caught = []
         try:
             with warnings.catch_warnings(record=True) as caught:
@@ -239,6 +245,8 @@ class _Recorder:
         finally:
             if self.checks:
                 self.op.uniqueness_at = self.checks
+            if diagnose is not None:
+                self.op.diagnose = diagnose
             for wr in caught:  # into the record, then shown as they would have been
                 if issubclass(wr.category, RailwearWarning):
                     self.hist.add_message(f"d={float(d):.6g} m: {wr.category.__name__}: {wr.message}")
