@@ -199,7 +199,7 @@ def fastsim_on_profile(a, b, N, creepage, s_contact, s_grid, *, mu, G=None, nu=N
                        mirror=None, rows=None, n_rows=None, bound="elliptic", scheme="accurate", law=None,
                        device=None, kernel=None):
     """FASTSIM on Hertz patches, their strip power (and cell-wise wear rate) summed onto a
-    profile arc-length grid, in one kernel launch.
+    profile arc-length grid, in one kernel launch (and one pass along the grid's rows).
 
     Parameters
     ----------
