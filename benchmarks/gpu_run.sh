@@ -79,14 +79,16 @@ devstudy() {  # the default study on cuda:0 and on the host CPU at the same time
   cp /tmp/study_cuda/timings.json "$OUT/timings_study_cuda.json" 2>/dev/null
   cp /tmp/study_cpu/timings.json "$OUT/timings_study_cpu.json" 2>/dev/null
 }
-devfirst() {  # a short lease: the default study on both devices, then the batch of 1,024 trajectories
-  devstudy
-  step batch_cuda 200 python3 benchmarks/bench_dynamics.py --device cuda:0 --parts many,ensemble \
-    --many 1024 --many-time 10 --speed 153
-}
-devbatch() {  # the batched dynamics on cuda:0 and the CUDA tests of every stage (one device call)
+batchcuda() {  # 1,024 trajectories x 10 s with their patches, and the ensemble of 64, on cuda:0
   step batch_cuda 240 python3 benchmarks/bench_dynamics.py --device cuda:0 --parts many,ensemble \
     --many 1024 --many-time 10 --speed 153
+}
+devfirst() {  # a short lease: the default study on both devices, then the batch of 1,024 trajectories
+  devstudy
+  batchcuda
+}
+devbatch() {  # the batched dynamics on cuda:0 and the CUDA tests of every stage (one device call)
+  batchcuda
   step tests_cuda 240 python3 -P -m pytest -q -p no:cacheprovider -k "cuda or device" tests/test_cuda.py \
     tests/test_batch_dynamics.py tests/test_ensemble.py tests/test_geometry.py tests/test_conicity.py \
     tests/test_fastsim.py tests/test_wear_power.py tests/test_curving.py tests/test_exact.py

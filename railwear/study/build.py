@@ -36,13 +36,13 @@ def build_law(cfg: StudyConfig, mu=None):
     return make_law("usfd", patch_length=cfg.si("wear", "patch_length"), density=cfg.si("wear", "density"))
 
 
-def _wheel(cfg: StudyConfig, name, n=None):
-    """The wheel profile ``name`` (a standard one or a file) of a config, resampled at ``wheel.resample``
-    (or, with ``n``, on ``n`` equal arc-length intervals)."""
-    wheel = profiles.s1002() if name == "s1002" else profiles.load(name, kind="wheel", units=cfg["wheel"]["units"])
-    if n is not None:
-        return wheel.resampled(wheel.length / n)
-    ds = cfg.si("wheel", "resample")
+def _wheel(cfg: StudyConfig, name):
+    """The wheel profile ``name`` (a standard one or a file) of a config, as given (not resampled)."""
+    return profiles.s1002() if name == "s1002" else profiles.load(name, kind="wheel", units=cfg["wheel"]["units"])
+
+
+def _resampled(wheel, ds):
+    """``wheel`` on a uniform arc-length grid of spacing at most ``ds`` [m] (``wheel.resample``; 0 keeps it)."""
     return wheel.resampled(ds) if ds and ds > 0 else wheel
 
 
@@ -68,9 +68,11 @@ def _sides(cfg: StudyConfig, sec, make):
 def _profiles(cfg: StudyConfig):
     """The (resampled) wheel and the rail profile of a config: each one profile, or a (left, right)
     pair where the config gives the sides their own (``wheel.left``, ``rail.right``, ...)."""
-    wheel = _sides(cfg, "wheel", _wheel)
-    if isinstance(wheel, tuple) and wheel[0].n != wheel[1].n:
-        ds = cfg.si("wheel", "resample")
+    given = _sides(cfg, "wheel", _wheel)
+    ds = cfg.si("wheel", "resample")
+    pair = isinstance(given, tuple)
+    wheel = tuple(_resampled(w, ds) for w in given) if pair else _resampled(given, ds)
+    if pair and wheel[0].n != wheel[1].n:
         if not (ds and ds > 0):
             raise ConfigError(f"wheel.left: the two new wheels have {wheel[0].n} and {wheel[1].n} points on their "
                               "wear grids; wheels that wear on their own grids need the same count (files of equal "
@@ -78,8 +80,7 @@ def _profiles(cfg: StudyConfig):
         # wheels of different arc lengths: both on the finer one's number of intervals, each evenly
         # over its own length (spacings at most wheel.resample)
         n = max(w.n for w in wheel) - 1
-        t = cfg["wheel"]
-        wheel = tuple(_wheel(cfg, t.get(side) or t["profile"], n=n) for side in ("left", "right"))
+        wheel = tuple(w.resampled(w.length / n) for w in given)
     return wheel, _sides(cfg, "rail", _rail)
 
 
