@@ -325,3 +325,47 @@ def test_cli_run_prints_the_parted_means(tmp_path, monkeypatch, capsys):
         assert main(["run", str(p), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
     err = capsys.readouterr().err
     assert err.count("railwear run: warning: at d = ") == 2 and "more than one attractor" in err
+
+
+class _FailingAt(SyntheticOperator):
+    """The synthetic operator, raising ConvergenceError at its evaluation number ``k`` (1-based)
+    only, as the wheelset operator raises on a trial profile where the mean does not converge."""
+
+    def __init__(self, k):
+        super().__init__(n=121, V=40.0)
+        self.k, self.count, self.failed = int(k), 0, 0
+
+    def evaluate(self, d, w):
+        from railwear.errors import ConvergenceError
+
+        self.count += 1
+        if self.count == self.k:
+            self.failed += 1
+            raise ConvergenceError(f"simulated: no converged mean at d = {float(d):g} m")
+        return super().evaluate(d, w)
+
+
+@pytest.mark.parametrize("method", ["rk12", "rk23"])
+def test_a_failed_trial_evaluation_is_retried_and_recorded(tmp_path, method):
+    """An operator failure at a trial stage (the evaluation that was the second accepted stage of
+    the unperturbed run) is a rejected trial: the study goes on with a shorter step and ends
+    within its tolerance of the unperturbed one; the message is recorded; every recorded
+    evaluation keeps a known role (the trials after the failure told apart as before)."""
+    cfg = synth_cfg()
+    cfg["integrator"]["method"] = method
+    ref = run_study(cfg, outdir=tmp_path / "ref", progress=False, operator=SyntheticOperator(n=121, V=40.0))
+    rr = read_results(ref.path)
+    k = int(np.flatnonzero(rr["evaluations"]["role"] == 1)[1]) + 1
+    op = _FailingAt(k)
+    res = run_study(cfg, outdir=tmp_path / "f", progress=False, operator=op)
+    r = read_results(res.path)
+    role = r["evaluations"]["role"]
+    assert op.failed == 1 and role.size == op.count - 1          # the failed evaluation has no row
+    assert set(np.unique(role)) <= {0, 1, 2}                     # no "unknown" role
+    assert (role == 0).sum() == r["distance"].size
+    per_step = 1 if method == "rk12" else 2                      # stages that are not states
+    assert (role == 1).sum() == per_step * r["steps"]["h"].size
+    assert r["steps"]["rejected"].sum() >= 1                  # the failed trial counts as rejected
+    assert any("trial evaluation failed" in m and "simulated: no converged mean" in m for m in r["messages"])
+    # both runs meet rtol 0.05 / atol 0.02 mm: their final profiles agree to the sum of the two
+    assert np.max(np.abs(r["w"][-1] - rr["w"][-1])) <= 2 * (0.02e-3 + 0.05 * np.max(rr["w"][-1]))

@@ -572,3 +572,56 @@ def test_kth_map_regions():
     beta_eq = k.k2 * k.density / (k.mu * H)
     np.testing.assert_allclose(k.depth_rate(P, 30.0, C), EnergyLaw(beta=beta_eq, density=k.density).depth_rate(P),
                                rtol=1e-12)
+
+
+class _Saturating:
+    """dw/dd = r (1 - w / w_sat), uniform on S (exact: w = w_sat (1 - exp(-r d / w_sat))), that
+    cannot be evaluated on a profile deeper than w_fail > w_sat: ConvergenceError there, as the
+    wheelset operator raises where the mean power of a trial profile does not converge. The
+    solution never gets there; a long explicit trial step does."""
+
+    w_sat, w_fail, r = 1e-3, 1.05e-3, 1e-9
+
+    def __init__(self):
+        self.failures = 0
+
+    def __call__(self, d, w):
+        if float(np.max(w)) > self.w_fail:
+            self.failures += 1
+            raise ConvergenceError(f"no converged mean on a profile {1e3 * float(np.max(w)):.3g} mm deep")
+        return self.r * (1.0 - w / self.w_sat)
+
+
+@pytest.mark.parametrize("method", ["rk12", "rk23"])
+def test_a_trial_the_operator_fails_on_is_retried_shorter(method):
+    """The first trial steps (D/3) predict profiles 3.3 mm deep, where the operator fails; the
+    integrator retries them shorter (as a rejection) and follows the exact solution. The
+    problem contracts (dF/dw < 0), so the global error is at most the sum of the local errors,
+    each at most atol + rtol w_sat: the bound checked at every state (measured: 0.24 rtol w_sat
+    at the worst state for rk12 in 69 steps, 4.1 for rk23 in 11)."""
+    F = _Saturating()
+    rtol, atol = 1e-3, 1e-7
+    r = integrate(F, np.zeros(S.size), D, method, rtol=rtol, atol=atol, first_step=D / 3, max_step=D / 3)
+    assert r.success and F.failures >= 1
+    assert r.stats["n_rejected"] >= F.failures
+    exact = F.w_sat * (1.0 - np.exp(-F.r * r.distance / F.w_sat))
+    bound = r.stats["n_accepted"] * (atol + rtol * F.w_sat)
+    assert np.max(np.abs(r.w - exact[:, None])) <= bound
+    assert np.all(r.w <= F.w_fail)
+
+
+def test_an_operator_that_fails_at_every_trial_collapses_the_step_with_its_cause():
+    """Failing at every trial state (not at the start), the step shrinks to min_step and the
+    StepSizeError names the operator, quoting its failure, which is also its cause."""
+    n = {"k": 0}
+
+    def F(d, w):
+        n["k"] += 1
+        if d > 0:
+            raise ConvergenceError("mean power did not converge within t_max")
+        return np.full(S.size, 1e-11)
+
+    with pytest.raises(StepSizeError, match="wear-speed operator.*did not converge within t_max") as info:
+        integrate(F, np.zeros(S.size), D, "rk12", first_step=D / 10, min_step=1e3)
+    assert isinstance(info.value.__cause__, ConvergenceError)
+    assert n["k"] < 20      # 0.5 per retry from D/10 to 1e3 m: 17 trials and the start

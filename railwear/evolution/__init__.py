@@ -75,7 +75,9 @@ Adaptive step control (:class:`StepController`): error ``err = max_i |e_i| /
 ``err <= 1``, next step ``h * min(5, max(0.2, 0.9 err^(-1/q)))`` with ``q``
 the lower order + 1; ``h < min_step`` raises :class:`railwear.StepSizeError`
 (the study runner checkpoints first); its message names the binding limit:
-the error tolerance (rtol/atol) or ``max_depth_per_step``. :func:`integrate`
+the error tolerance (rtol/atol), ``max_depth_per_step`` or the operator: a
+:class:`railwear.ConvergenceError` of the operator at a trial stage is a rejected trial,
+retried at half its length (docs/theory/evolution.md). :func:`integrate`
 can instead return the result so far with its ``status``
 (``throw=False``).
 

@@ -139,7 +139,12 @@ class StepOutcome:
     err : float
         Error norm [-] (nan for fixed-step methods).
     rejected : int
-        Trial steps rejected before this one.
+        Trial steps rejected before this one (failed trials included).
+    failed_trials : int
+        Trials up to and including the last one whose operator evaluation
+        raised :class:`railwear.ConvergenceError` (0 when none did): the
+        evaluations of the later trials are those of the rest of ``rejected``
+        and of this step.
     """
 
     state: IntegratorState
@@ -148,6 +153,7 @@ class StepOutcome:
     energy: np.ndarray | None
     err: float
     rejected: int
+    failed_trials: int = 0
 
 
 class Integrator:
@@ -243,11 +249,15 @@ class Integrator:
             h = remaining
         return h
 
-    def _collapse_message(self, h, state, rejected, cause, *, peak=None, err=None):
+    def _collapse_message(self, h, state, rejected, cause, *, peak=None, err=None, failure=None):
         """The StepSizeError text, naming the limit that forced the step below ``min_step``."""
         v = self.variable
         head = (f"step size collapsed to {h:.3g} {v.unit} (< min_step {self.min_step:.3g} {v.unit}) at "
                 f"{v.at(state.distance)} after {rejected} rejections")
+        if cause == "operator":
+            return (f"{head}; the binding limit is the wear-speed operator, which failed at the trial states "
+                    f"of every step down to this one (the last: {failure}); the profile is close to one on "
+                    "which the operator fails: see the failure's advice")
         if cause == "cap":
             rate = "" if peak is None else (f" (peak wear rate {peak:.3g} m/{v.per}: h <= max_depth_per_step / "
                                             f"peak = {self.cap / peak:.3g} {v.unit})")
@@ -327,14 +337,25 @@ class ExplicitRungeKutta(Integrator):
             return StepOutcome(new, h, w_new - state.w, en, float("nan"), 0)
         ctl = self.controller
         h = self._limit(state.h, state, k1, d_end)
-        rejected = 0
-        cause, err = None, float("nan")
+        rejected = failed = 0
+        cause, err, failure = None, float("nan"), None
         while True:
             if h < self.min_step and h < d_end - state.distance:
                 if cause is None:  # the proposal of the previous step's error control
                     cause, err = "tolerance", state.err_prev
-                raise StepSizeError(self._collapse_message(h, state, rejected, cause, err=err))
-            w_new, ks, last = self._trial(op, state, h, k1)
+                raise StepSizeError(self._collapse_message(h, state, rejected, cause, err=err,
+                                                           failure=failure)) from failure
+            try:
+                w_new, ks, last = self._trial(op, state, h, k1)
+            except ConvergenceError as exc:
+                # a recoverable failure of the operator at a trial state (as an ODE solver treats a
+                # right-hand side that cannot be evaluated there): a too long step predicted a
+                # profile on which, e.g., the mean power does not converge; the step is retried
+                # shorter, and the collapse below min_step raises with this failure as its cause
+                rejected += 1
+                failed = rejected
+                cause, failure, h = "operator", exc, h * ctl.cap_factor
+                continue
             e = stage_increment(h, tb.error_weights, [k.rate for k in ks])
             err = ctl.norm(e, state.w, w_new, self.rtol, self.atol)
             too_deep = self.cap is not None and float(np.max(np.abs(w_new - state.w))) > self.cap * (1 + CAP_SLACK)
@@ -351,7 +372,7 @@ class ExplicitRungeKutta(Integrator):
             h_next = min(h_next, self.max_step)
         en = stage_energy(h, tb.b, ks)
         new = self._new_state(state, d_end, w_new, h, h_next, err, last, rejected)
-        return StepOutcome(new, h, w_new - state.w, en, err, rejected)
+        return StepOutcome(new, h, w_new - state.w, en, err, rejected, failed)
 
 
 class Euler(ExplicitRungeKutta):

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import CheckpointError, ConfigError, RailwearWarning, StepSizeError
+from ..errors import CheckpointError, ConfigError, ConvergenceError, RailwearWarning, StepSizeError
 from ..evolution import cell_weights, mean_sides, worn_volume
 from .build import build_integrator, build_operator
 from .checkpoint import Checkpoint, failed_writes, journal_path, load_checkpoint
@@ -242,6 +242,11 @@ class _Recorder:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 ev = self.op.evaluate(d, w)
+        except ConvergenceError as exc:
+            if self.in_step:  # a failed trial (the integrator retries shorter): its evaluations are rejected
+                self.hist.add_message(f"d={float(d):.6g} m: trial evaluation failed, step retried shorter: {exc}")
+                self._settle(["rejected"] * len(self.open))
+            raise
         finally:
             if self.checks:
                 self.op.uniqueness_at = self.checks
@@ -271,7 +276,7 @@ class _Recorder:
             raise
         finally:
             self.in_step = False
-        n, k = len(self.open), out.rejected + 1
+        n, k = len(self.open), out.rejected - out.failed_trials + 1   # the trials after the last failed one
         roles = (["rejected"] * (n - n // k) + ["stage"] * (n // k)) if n % k == 0 else ["unknown"] * n
         if n and out.state.f0 is self.open[-1][1]:
             roles[-1] = "state"
