@@ -24,7 +24,8 @@
 set -u
 OUT=${OUT:-/tmp/railwear-gpu}
 mkdir -p "$OUT"
-export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/tmp/railwear-warp-cache
+# a kernel cache built ahead of time (benchmarks/prebuild_kernels.py) is used where WARP_CACHE_PATH names it
+export PYTHONUNBUFFERED=1 WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/railwear-warp-cache}
 step() {  # step NAME SECONDS CMD...
   local name=$1 lim=$2; shift 2
   echo "=== $name ($(date -u +%H:%M:%S))" | tee -a "$OUT/summary.log"
