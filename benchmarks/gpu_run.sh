@@ -19,6 +19,9 @@
 #   devnonhertz  the normal problem's device path (its tests, bench_wear_loop.py --parts normal) and
 #           the default study at 10 km with normal = "numerical", tangential = "exact" against
 #           hertz + fastsim, both on cuda:0, compared (one device call of at most ~500 s)
+# Kernels: a cache built here ahead of time (python3 benchmarks/prebuild_kernels.py CACHE, no GPU needed:
+# sm_90 cubins, PTX fallbacks) and unpacked on the device as WARP_CACHE_PATH is loaded instead of compiled
+# (NVRTC takes minutes for the dynamics module); a module whose source changed is compiled as usual.
 # Each step has its own time limit and log under $OUT; later steps run even
 # when an earlier one fails or times out.
 set -u
