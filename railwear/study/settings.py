@@ -95,7 +95,9 @@ BUILTIN_RAILS = ("uic60", "60e1", "rail_60e1")
 #: ("converge", tol 0.02 as Averaging's), after a 1 s transient (about 19
 #: flange-hunting periods of 0.053 s at the default speed; from every initial state of the survey
 #: ``benchmarks/attractors.py`` the amplitude settles within 0.55 s), in chunks of
-#: 0.5 s sampled every 1 ms, from a 6 mm lateral offset; at most 10 s; an ensemble of 4
+#: 0.5 s sampled every 1 ms, from a 6 mm lateral offset; at most 30 s, Averaging's (the 100 km
+#: study's means converge within 5.5 s; run on to 100,000 km, 42 of its 885 evaluations needed
+#: 10-27 s, from 413 km on); an ensemble of 4
 #: trajectories (the worn profile of one trajectory moves by 3-6 % of the maximum wear under a
 #: 1e-8 m change of its initial state, as the adaptive wear integrator then takes other steps;
 #: with 4 members two seeds end 0.5 % apart: benchmarks/RESULTS.md, "Reproducibility").
@@ -106,7 +108,7 @@ STUDY_AVERAGING = {
     "t_transient": 1.0,
     "t_chunk": 0.5,
     "dt_sample": 0.001,
-    "t_max": 10.0,
+    "t_max": 30.0,
     "ensemble": 4,
 }
 
