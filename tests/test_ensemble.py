@@ -141,6 +141,10 @@ def test_ensemble_figures(two_attractors, tmp_path):
                     "share_flange": np.zeros(3), "ensemble": np.full(3, 4.0)}}
     fig = attractor_shares_figure(res)
     assert "4 members" in fig.axes[0].get_title()
+    # each state's shares hold over the following step: at 75 km the centred band is the 25 %
+    # of the state at 50 km, not a ramp towards the 50 % at 100 km (37.5 % there)
+    centred = fig.axes[0].collections[0].get_paths()[0]
+    assert centred.contains_point((75.0, 20.0)) and not centred.contains_point((75.0, 30.0))
     assert save_figure(fig, tmp_path / "shares.png").stat().st_size > 0
     # a result file without shares: the figure says so instead of failing
     fig = attractor_shares_figure({"distance": np.array([0.0, 1.0]), "info": {}})

@@ -59,6 +59,10 @@ def ensemble_phase_figure(wear_power, *, ax=None):
 def attractor_shares_figure(results, *, ax=None):
     """Share of the ensemble's members on each attractor against the running distance [km].
 
+    Each recorded state's shares are drawn over the step that follows it (a step plot):
+    the shares are counts of members, known at the states only, and a line between two
+    states would draw intermediate shares that no ensemble had.
+
     Parameters
     ----------
     results : dict
@@ -83,7 +87,7 @@ def attractor_shares_figure(results, *, ax=None):
         return finish(fig, owned)
     x = d[ok] / 1e3
     ax.stackplot(x, 100 * S[:, ok], labels=[_LABELS[n] for n in ATTRACTORS],
-                 colors=[COLORS[n] for n in ATTRACTORS], alpha=0.8)
+                 colors=[COLORS[n] for n in ATTRACTORS], alpha=0.8, step="post")
     ens = np.asarray(info.get("ensemble", [np.nan]), dtype=float).ravel()
     k = int(np.nanmax(ens)) if np.any(np.isfinite(ens)) else 0
     ax.set_xlabel("running distance [km]")
