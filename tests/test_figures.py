@@ -367,3 +367,24 @@ def test_wear_power_figure_one_point_per_recorded_state():
     assert plots.fig_wear_power(empty).axes[0].texts
     # the study figures include it
     assert "wear_power.png" in plots.study_figures.__doc__
+
+
+def test_power_map_log_scale_where_the_states_peaks_span_decades():
+    """A wheel that runs in (peaks falling 10,000-fold over its life) is drawn on a logarithmic
+    scale three decades deep, so that its later life shows; a life whose peaks stay within
+    POWER_MAP_LOG_RANGE keeps the linear scale from zero."""
+    from matplotlib.colors import LogNorm
+
+    s = np.linspace(0.0, 0.1, 51)
+    d = np.linspace(0.0, 1e8, 6)
+    bump = np.exp(-((s - 0.05) / 0.01) ** 2)
+    run_in = {"s": s, "distance": d, "power": np.array([1e6 * bump * 10.0 ** (-0.8 * i) for i in range(6)])}
+    steady = {"s": s, "distance": d, "power": np.array([1e6 * bump * (1.0 + 0.1 * i) for i in range(6)])}
+    for r, is_log in ((run_in, True), (steady, False)):
+        fig = plots.fig_power_map(r)
+        mesh = [c for c in fig.axes[0].collections if isinstance(c, QuadMesh)][0]
+        assert isinstance(mesh.norm, LogNorm) is is_log
+        vmax = float(np.percentile(r["power"][r["power"] > 0], 99.0))
+        assert mesh.norm.vmax == pytest.approx(vmax)
+        assert mesh.norm.vmin == pytest.approx(vmax * 1e-3 if is_log else 0.0)
+        assert ("log scale" in fig.axes[1].get_ylabel()) is is_log

@@ -111,12 +111,20 @@ def fig_wear_profiles(r, magnify=None):
     return finish(fig)
 
 
+#: Ratio of the largest to the median of the recorded states' peak power above which
+#: :func:`fig_power_map` draws a logarithmic colour scale.
+POWER_MAP_LOG_RANGE = 30.0
+
+
 def fig_power_map(r, *, ax=None):
     """Time-mean frictional power density [W/m^2] over distance [km] and arc length [mm].
 
     The colour scale is clipped at the 99th percentile of the positive values
     (arrow on the colour bar), so that a few short spikes (contact-point
-    jumps) do not hide the distribution. ``ax``: draw into this axis.
+    jumps) do not hide the distribution. Where the states' peaks span more than
+    :data:`POWER_MAP_LOG_RANGE` (a wheel that runs in: the early flange contact
+    outshines the later life), the scale is logarithmic over three decades below
+    that clip (less, and zero, in the lowest colour). ``ax``: draw into this axis.
     """
     fig, ax, owned = figure_axes(ax, (8, 5))
     s = r["s"] * 1e3
@@ -129,9 +137,19 @@ def fig_power_map(r, *, ax=None):
         Pn = np.nan_to_num(P)
         pos = Pn[Pn > 0]
         vmax = float(np.percentile(pos, 99.0)) if pos.size else 1.0
-        m = ax.pcolormesh(de, se, Pn.T, shading="flat", cmap="inferno", vmin=0.0, vmax=vmax)
-        fig.colorbar(m, ax=ax, extend="max",
-                     label=f"mean frictional power density [W/m$^2$] (max {Pn.max():.3g})")
+        peaks = Pn.max(axis=1)
+        peaks = peaks[peaks > 0]
+        log = peaks.size >= 2 and peaks.max() > POWER_MAP_LOG_RANGE * np.median(peaks)
+        if log:
+            from matplotlib.colors import LogNorm
+
+            norm = LogNorm(vmin=vmax * 1e-3, vmax=vmax)
+            m = ax.pcolormesh(de, se, np.maximum(Pn, vmax * 1e-3).T, shading="flat", cmap="inferno", norm=norm)
+        else:
+            m = ax.pcolormesh(de, se, Pn.T, shading="flat", cmap="inferno", vmin=0.0, vmax=vmax)
+        fig.colorbar(m, ax=ax, extend="both" if log else "max",
+                     label=f"mean frictional power density [W/m$^2$] (max {Pn.max():.3g}"
+                           f"{', log scale' if log else ''})")
     else:
         _no_data(ax, "no power recorded")
     _distance_axis(ax, "arc length s on the wheel profile [mm]", grid=False)
