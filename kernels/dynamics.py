@@ -339,6 +339,16 @@ def wheelset_forces_track(D: WheelsetData, y_abs: wp.float64, psi_abs: wp.float6
     roll_p = (w00 * D.ws[i, j, 3] + w11 * D.ws[i + 1, j + 1, 3]) + (w01 * D.ws[i, j + 1, 3] + w10 * D.ws[i + 1, j, 3])
     gap_big = prm[P_GAPBIG]
     for k in range(S):
+        if D.vb[i, j, k] + D.vb[i, j + 1, k] + D.vb[i + 1, j, k] + D.vb[i + 1, j + 1, k] <= zero:
+            # no corner of the cell has this contact: inactive (wsum 0), its fields unused; as the
+            # interpolation below gives it (the same bits wherever they are read)
+            for f in range(8):
+                D.work[row, f, k] = zero
+            D.work[row, 0, k] = gap_big
+            D.work[row, 8, k] = zero
+            D.work[row, 9, k] = zero
+            D.work[row, 10, k] = zero
+            continue
         v00 = w00 * D.vb[i, j, k]
         v01 = w01 * D.vb[i, j + 1, k]
         v10 = w10 * D.vb[i + 1, j, k]
