@@ -343,8 +343,8 @@ class ExplicitRungeKutta(Integrator):
             if h < self.min_step and h < d_end - state.distance:
                 if cause is None:  # the proposal of the previous step's error control
                     cause, err = "tolerance", state.err_prev
-                raise StepSizeError(self._collapse_message(h, state, rejected, cause, err=err,
-                                                           failure=failure)) from failure
+                raise StepSizeError(self._collapse_message(h, state, rejected, cause, err=err, failure=failure)) \
+                    from (failure if cause == "operator" else None)
             try:
                 w_new, ks, last = self._trial(op, state, h, k1)
             except ConvergenceError as exc:
