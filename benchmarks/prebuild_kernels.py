@@ -38,10 +38,9 @@ def _build(cache: str, name: str, arch: int, cpu: bool) -> dict:
     module = wp.get_module(mod.__name__)
     out = pathlib.Path(wp.config.kernel_cache_dir) / module.get_module_identifier()
     t0 = time.perf_counter()
-    paths = []
-    paths += wp.compile_aot_module(mod, device=None, arch=arch, module_dir=str(out), use_ptx=False)
+    wp.compile_aot_module(mod, device=None, arch=arch, module_dir=str(out), use_ptx=False)
     ptx_arch = min(arch, wp._src.context.runtime.default_ptx_arch)
-    paths += wp.compile_aot_module(mod, device=None, arch=ptx_arch, module_dir=str(out), use_ptx=True)
+    wp.compile_aot_module(mod, device=None, arch=ptx_arch, module_dir=str(out), use_ptx=True)
     if cpu:
         wp.load_module(mod, device="cpu")
     files = {p.name: p.stat().st_size for p in out.iterdir() if p.suffix in (".cubin", ".ptx", ".o", ".meta")}

@@ -31,6 +31,7 @@ import pathlib
 
 import matplotlib
 import numpy as np
+from matplotlib.colors import LogNorm, Normalize
 
 from .base import figure_axes, finish, new_figure, point_normals, save_figure, spread_indices
 from .ensemble import attractor_shares_figure
@@ -140,13 +141,9 @@ def fig_power_map(r, *, ax=None):
         peaks = Pn.max(axis=1)
         peaks = peaks[peaks > 0]
         log = peaks.size >= 2 and peaks.max() > POWER_MAP_LOG_RANGE * np.median(peaks)
-        if log:
-            from matplotlib.colors import LogNorm
-
-            norm = LogNorm(vmin=vmax * 1e-3, vmax=vmax)
-            m = ax.pcolormesh(de, se, np.maximum(Pn, vmax * 1e-3).T, shading="flat", cmap="inferno", norm=norm)
-        else:
-            m = ax.pcolormesh(de, se, Pn.T, shading="flat", cmap="inferno", vmin=0.0, vmax=vmax)
+        lo = vmax * 1e-3 if log else 0.0
+        norm = (LogNorm if log else Normalize)(vmin=lo, vmax=vmax)
+        m = ax.pcolormesh(de, se, np.maximum(Pn, lo).T, shading="flat", cmap="inferno", norm=norm)
         fig.colorbar(m, ax=ax, extend="both" if log else "max",
                      label=f"mean frictional power density [W/m$^2$] (max {Pn.max():.3g}"
                            f"{', log scale' if log else ''})")

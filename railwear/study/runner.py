@@ -267,7 +267,8 @@ class _Recorder:
 
     def step(self, integ, state, d_end):
         """``integ.step``; the evaluations of the rejected trials (as many per trial as in the
-        accepted one), the accepted step's stages and the next state's (FSAL) are told apart."""
+        accepted one), the accepted step's stages and the next state's (FSAL) are told apart
+        (those before a trial the operator failed in are settled as rejected when it fails)."""
         self.in_step = True
         try:
             out = integ.step(self, state, d_end)
