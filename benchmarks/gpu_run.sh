@@ -16,6 +16,8 @@
 #   devices the CUDA tests of every stage, the default study (`railwear run`) on cuda:0 and on the
 #           host CPU compared (benchmarks/compare_studies.py), and the batched dynamics on cuda:0
 #   devfirst  devstudy, then the batch of devbatch without its tests (what a short lease should run first)
+#   devroute  the route example's collective (bench_collective.py, 4 cases) on cuda:0 and the host CPU, then the
+#           route example run on to 100,000 km on cuda:0 and on the host CPU at the same time (figures off)
 #   devnonhertz  the normal problem's device path (its tests, bench_wear_loop.py --parts normal) and
 #           the default study at 10 km with normal = "numerical", tangential = "exact" against
 #           hertz + fastsim, both on cuda:0, compared (one device call of at most ~500 s)
@@ -106,6 +108,22 @@ stages() {
     --device cuda:0 --out /tmp/study_cuda
   step study_cpu 150 python3 benchmarks/bench_study.py --skip-synthetic --no-progress \
     --device cpu --out /tmp/study_cpu
+}
+devroute() {  # issue 17's benchmarks: one wear step of the route collective, and the route study to 100,000 km
+  step collective_cuda 90 python3 benchmarks/bench_collective.py --cases 4 --ensemble 0 --device cuda:0
+  step collective_cpu 90 python3 benchmarks/bench_collective.py --cases 4 --ensemble 0 --device cpu
+  local d=/tmp/railwear-route
+  mkdir -p "$d"
+  sed -e 's/^distance = .*/distance = 100000.0/' -e 's/^figures = true/figures = false/' \
+    -e 's/^stage_figures = false.*/figures = false\nstage_figures = false/' railwear/data/examples/route.toml > "$d/route100k.toml"
+  step route_cpu 400 python3 -P -m railwear.cli run "$d/route100k.toml" --device cpu --out "$d/cpu" --overwrite \
+    --no-progress &
+  step route_cuda 400 python3 -P -m railwear.cli run "$d/route100k.toml" --device cuda:0 --out "$d/cuda" --overwrite \
+    --no-progress
+  wait
+  step compare_route 15 python3 benchmarks/compare_studies.py "$d/cuda/study.h5" "$d/cpu/study.h5"
+  cp "$d/cuda/timings.json" "$OUT/timings_route_cuda.json" 2>/dev/null
+  cp "$d/cpu/timings.json" "$OUT/timings_route_cpu.json" 2>/dev/null
 }
 devnonhertz() {  # the non-Hertzian patches on cuda:0: device normal problem, numerical + exact vs hertz + fastsim
   step tests_normal_device 100 python3 -P -m pytest -q -p no:cacheprovider tests/test_normal_device.py

@@ -25,12 +25,12 @@ import uuid
 
 import numpy as np
 
-from ..errors import CheckpointError
+from ..errors import CheckpointError, StepSizeError
 from ..evolution import Evaluation, IntegratorState
 from .reading import _read_base
 from .results import EVALUATION_FIELDS, History, _collect, _state_arrays, append_bytes, write_results
 
-__all__ = ["Checkpoint", "load_checkpoint", "journal_path", "failed_writes", "DISK_FULL"]
+__all__ = ["Checkpoint", "load_checkpoint", "journal_path", "failed_writes", "march", "DISK_FULL"]
 
 #: a journal record: magic, payload length (little-endian uint64), payload (an ``.npz`` archive), SHA-256 of it
 _JMAGIC = b"RWJ1"
@@ -351,3 +351,34 @@ def failed_writes(out, ckpt, what, *, done=None, at=_km):
         except CheckpointError:
             msg += f"; no valid checkpoint is left: run again after {fix}"
         raise CheckpointError(msg) from exc
+
+
+def march(state, end, *, hist: History, checkpoint: Checkpoint, disk, what: str, first, step, after=None):
+    """The step loop of a study (wheel and rail alike), each accepted step committed to ``checkpoint``.
+
+    From ``state`` up to the independent variable ``end`` (running distance [m] or axle passages):
+    ``first(state)`` makes the state's own evaluation where the integrator needs one, the state is
+    recorded in ``hist`` (once per value of the variable), ``step(state, end)`` returns the next
+    accepted step (a :class:`railwear.evolution.StepOutcome`), which goes into ``hist`` and the
+    checkpoint, and then to ``after(step)`` (progress, heap bound). ``disk`` is a
+    :func:`failed_writes` partial and ``what`` names the checkpoint for its message. A
+    :class:`railwear.StepSizeError` commits the last accepted state first and is raised again
+    with the checkpoint's path (its cause the original). Returns the final state."""
+    while True:
+        first(state)
+        if hist.n_rec == 0 or hist.distance[-1] != state.distance:
+            hist.record(state)
+        if state.distance >= end:
+            return state
+        try:
+            out = step(state, end)
+        except StepSizeError as exc:
+            with disk(what):
+                checkpoint.commit(hist, state)
+            raise StepSizeError(f"{exc} (checkpoint of the last accepted state: {checkpoint.path})") from exc
+        hist.add_step(out)
+        state = out.state
+        with disk(what):
+            checkpoint.commit(hist, state)
+        if after is not None:
+            after(out)

@@ -43,9 +43,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import CheckpointError, ConfigError, StepSizeError
+from ..errors import CheckpointError, ConfigError
 from ..evolution import PASSAGES, RailWearOperator, make_integrator, mgt_per_passage, rail_study_result
-from .checkpoint import Checkpoint, failed_writes, journal_path, load_checkpoint
+from .checkpoint import Checkpoint, failed_writes, journal_path, load_checkpoint, march
 from .config import StudyConfig, averaging_of
 from .results import History, atomic_write_bytes
 
@@ -351,27 +351,18 @@ def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_re
 
         bar = tqdm(total=n_total * per, unit="Mt", desc="rail study", initial=state.distance * per, file=sys.stderr,
                    mininterval=1.0, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} Mt [{elapsed}<{remaining}{postfix}]")
+    def after(step):
+        if bar is not None:
+            bar.update(step.h * per)
+            bar.set_postfix_str(f"step {step.h:.3g} {integ.variable.unit}, max wear {np.max(step.state.w) * 1e3:.3f} mm")
+
+    def first(st):
+        if st.distance < n_total:
+            integ.ensure_f0(op, st)
+
     try:
-        while True:
-            if state.distance < n_total:
-                integ.ensure_f0(op, state)
-            if hist.n_rec == 0 or hist.distance[-1] != state.distance:
-                hist.record(state)
-            if state.distance >= n_total:
-                break
-            try:
-                step = integ.step(op, state, n_total)
-            except StepSizeError as exc:
-                with disk("the rail study's checkpoint"):
-                    checkpoint.commit(hist, state)
-                raise StepSizeError(f"{exc} (checkpoint of the last accepted state: {ckpt})") from exc
-            hist.add_step(step)
-            state = step.state
-            with disk("the rail study's checkpoint"):
-                checkpoint.commit(hist, state)
-            if bar is not None:
-                bar.update(step.h * per)
-                bar.set_postfix_str(f"step {step.h:.3g} {integ.variable.unit}, max wear {np.max(state.w) * 1e3:.3f} mm")
+        state = march(state, n_total, hist=hist, checkpoint=checkpoint, disk=disk, what="the rail study's checkpoint",
+                      first=first, step=lambda st, end: integ.step(op, st, end), after=after)
     finally:
         if bar is not None:
             bar.close()

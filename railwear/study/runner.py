@@ -49,7 +49,7 @@ import numpy as np
 from ..errors import CheckpointError, ConfigError, ConvergenceError, RailwearWarning, StepSizeError
 from ..evolution import cell_weights, mean_sides, worn_volume
 from .build import build_integrator, build_operator
-from .checkpoint import Checkpoint, failed_writes, journal_path, load_checkpoint
+from .checkpoint import Checkpoint, failed_writes, journal_path, load_checkpoint, march
 from .config import load_config
 from .folder import clean_temp_files, folder_lock, output_folder
 from .rail_study import (RAIL_CHECKPOINT_NAME, RAIL_RESULT_NAME, RailResults, rail_folder, read_rail_results,
@@ -472,33 +472,29 @@ def _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_h
                    mininterval=1.0,
                    bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} km [{elapsed}<{remaining}{postfix}]")
     t_eval = 0.0
-    try:
-        while True:
-            t0 = time.perf_counter()
-            rec.ensure_f0(integ, state)
-            t_eval += time.perf_counter() - t0
-            if hist.n_rec == 0 or hist.distance[-1] != state.distance:
-                hist.record(state)
-            if state.distance >= D:
-                break
+
+    def timed(fn):
+        def run(*args):
+            nonlocal t_eval
             t0 = time.perf_counter()
             try:
-                step = rec.step(integ, state, D)
-            except StepSizeError as exc:
-                with disk("the checkpoint"):
-                    checkpoint.commit(hist, state)
-                raise StepSizeError(f"{exc} (checkpoint of the last accepted state: {ckpt})") from exc
-            t_eval += time.perf_counter() - t0
-            hist.add_step(step)
-            state = step.state
-            with disk("the checkpoint"):
-                checkpoint.commit(hist, state)
-            if bound_heap:
-                _bound_c_heap()
-            if bar is not None:
-                bar.update(step.h / 1e3)
-                bar.set_postfix_str(f"step {step.h / 1e3:.0f} km, max wear {np.max(state.w) * 1e3:.3f} mm, "
-                                    f"{state.n_evals} F evals")
+                return fn(*args)
+            finally:
+                t_eval += time.perf_counter() - t0
+        return run
+
+    def after(step):
+        if bound_heap:
+            _bound_c_heap()
+        if bar is not None:
+            bar.update(step.h / 1e3)
+            bar.set_postfix_str(f"step {step.h / 1e3:.0f} km, max wear {np.max(step.state.w) * 1e3:.3f} mm, "
+                                f"{step.state.n_evals} F evals")
+
+    try:
+        state = march(state, D, hist=hist, checkpoint=checkpoint, disk=disk, what="the checkpoint",
+                      first=timed(lambda st: rec.ensure_f0(integ, st)),
+                      step=timed(lambda st, end: rec.step(integ, st, end)), after=after)
     finally:
         if bar is not None:
             bar.close()
