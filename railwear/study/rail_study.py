@@ -351,6 +351,7 @@ def run_rail_part(cfg: StudyConfig, out, *, device=None, progress=True, wheel_re
 
         bar = tqdm(total=n_total * per, unit="Mt", desc="rail study", initial=state.distance * per, file=sys.stderr,
                    mininterval=1.0, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} Mt [{elapsed}<{remaining}{postfix}]")
+
     def after(step):
         if bar is not None:
             bar.update(step.h * per)
