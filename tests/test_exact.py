@@ -198,6 +198,16 @@ def test_normal_bad_input(ex):
         ex.solve_normal(h, 1e-3, 1e-3, N=1.0, G=G, nu=0.7)
 
 
+@pytest.mark.parametrize("bad", [{"tol": -1.0}, {"tol": float("nan")}, {"normal_tol": 0.0}, {"max_iter": 0},
+                                 {"max_iter": 2.5}, {"gmres_m": 0}, {"gmres_m": True}])
+def test_exact_iteration_controls_refused(ex, bad):
+    # a negative tolerance or a zero iteration count is a caller's error, named as such (not a ConvergenceError)
+    patch = ex.hertz_patch(6e-3, 4e-3, 8e4, nx=8, ny=8)
+    name = next(iter(bad))
+    with pytest.raises(ParameterError, match=name):
+        ex.solve_exact(patch, (1e-3, 0.0, 0.0), mu=0.3, **bad)
+
+
 # ---------------------------------------------------------------------------
 # Carter's 2D rolling problem (long strip in y: the 3D kernel integrated over a
 # strip of length 200 a tends to the plane-strain log kernel, as CONTACT does)

@@ -165,6 +165,9 @@ def test_hertz_patch_margin_keeps_the_ellipse_inside():
 def test_hertz_curvatures_gap_and_pressure():
     # hertz_curvatures inverts hertz (identical bodies: E* = G/(1 - nu)); defaults are STEEL's
     assert STEEL == Material(E=2.1e11, nu=0.28) and STEEL.G == 2.1e11 / (2 * 1.28)
+    for E, nu in ((-2.1e11, 0.28), (float("nan"), 0.28), (0.0, 0.28), (2.1e11, 0.5), (2.1e11, -0.1), (2.1e11, 0.7)):
+        with pytest.raises(ParameterError, match="E must|nu must"):
+            Material(E=E, nu=nu)
     a = np.array([6e-3, 4e-3, 5e-3])
     b = np.array([4e-3, 8e-3, 5e-3])
     N = np.array([1e5, 5e4, 8e4])

@@ -8,7 +8,10 @@ three constants cannot disagree.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+from ..errors import ParameterError
 
 __all__ = ["Material", "STEEL", "elastic_constants"]
 
@@ -23,10 +26,21 @@ class Material:
         Young's modulus [Pa].
     nu : float
         Poisson's ratio [-].
+
+    Raises
+    ------
+    ParameterError
+        E not finite and > 0, or nu outside [0, 0.5).
     """
 
     E: float
     nu: float
+
+    def __post_init__(self):
+        if not (isinstance(self.E, (int, float)) and math.isfinite(self.E) and self.E > 0):
+            raise ParameterError(f"Young's modulus E must be a finite number > 0 [Pa] (got {self.E!r})")
+        if not (isinstance(self.nu, (int, float)) and 0.0 <= self.nu < 0.5):
+            raise ParameterError(f"Poisson's ratio nu must lie in [0, 0.5) (got {self.nu!r})")
 
     @property
     def G(self) -> float:

@@ -153,6 +153,16 @@ def _pressure(patch_or_geometry, normal, G, nu, normal_tol, device):
                          "railwear.contact.hertz_patch or patches_from_geometry")
 
 
+def _check_solver_options(*, tol, normal_tol, max_iter, gmres_m):
+    """The iteration controls of :func:`solve_exact`: tolerances finite and > 0, counts integers >= 1."""
+    for name, v in (("tol", tol), ("normal_tol", normal_tol)):
+        if not (isinstance(v, (int, float, np.floating, np.integer)) and np.isfinite(v) and v > 0):
+            raise ParameterError(f"{name} must be a finite number > 0 (got {v!r})")
+    for name, v in (("max_iter", max_iter), ("gmres_m", gmres_m)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ParameterError(f"{name} must be an integer >= 1 (got {v!r})")
+
+
 def solve_exact(patch_or_geometry, creepage, *, mu, G=None, nu=None, V=1.0, normal="hertz", tol=1e-8,
                 max_iter=60, gmres_m=40, normal_tol=1e-10, spin_offset=1.0 / 6.0, device=None, chunk=None,
                 backend=None, raise_on_failure=True, initial=None) -> PatchSolution:
@@ -231,7 +241,8 @@ def solve_exact(patch_or_geometry, creepage, *, mu, G=None, nu=None, V=1.0, norm
     Raises
     ------
     ParameterError
-        Bad shapes or values (creepage, mu, V, G, nu, normal, backend, grid with
+        Bad shapes or values (creepage, mu, V, G, nu, normal, backend, the iteration controls
+        tol, normal_tol, max_iter and gmres_m, grid with
         fewer than 2 cells along x, negative pressure, ``initial`` of the wrong
         shape or not finite).
     ContactError
@@ -249,6 +260,7 @@ def solve_exact(patch_or_geometry, creepage, *, mu, G=None, nu=None, V=1.0, norm
     """
     G, nu = elastic(G, nu)
     check_normal(normal)
+    _check_solver_options(tol=tol, normal_tol=normal_tol, max_iter=max_iter, gmres_m=gmres_m)
     pn, patch, nsol, normal = _pressure(patch_or_geometry, normal, G, nu, normal_tol, device)
     n, nx, ny = pn.shape
     if nx < 2:
