@@ -161,6 +161,41 @@ def test_rail_study_is_checkpointed_and_resumes_bit_identically(rail_only, tmp_p
         run_study(FAST, outdir=tmp_path / "empty", resume=True, progress=False, device="cpu")
 
 
+def test_a_step_size_collapse_in_the_rail_study_leaves_its_checkpoint(rail_only, tmp_path, monkeypatch):
+    """The rail integrator's step collapses at the third step: the study commits the last accepted
+    state to its checkpoint first and raises the StepSizeError again with the checkpoint's path, the
+    integrator's error its cause; the checkpoint holds the two accepted steps of the run."""
+    from railwear.errors import StepSizeError
+    from railwear.study import rail_study, read_results
+    from railwear.study.rail_study import RAIL_CHECKPOINT_NAME
+
+    make = rail_study.rail_integrator
+
+    def collapsing(cfg, n_total):
+        integ, count = make(cfg, n_total), [0]
+        real = integ.step
+
+        def step(op, state, end):
+            if count[0] == 2:
+                raise StepSizeError("step size collapsed (raised by the test)")
+            count[0] += 1
+            return real(op, state, end)
+
+        integ.step = step
+        return integ
+
+    monkeypatch.setattr(rail_study, "rail_integrator", collapsing)
+    out = tmp_path / "collapsed"
+    with pytest.raises(StepSizeError, match="checkpoint of the last accepted state: .*" + RAIL_CHECKPOINT_NAME) as e:
+        run_study(FAST, outdir=out, progress=False, device="cpu")
+    assert "raised by the test" in str(e.value.__cause__)
+    part = read_results(out / RAIL_CHECKPOINT_NAME)
+    ref = read_rail_results(rail_only.path)
+    np.testing.assert_array_equal(part["steps"]["distance"], ref.passages[1:3])
+    np.testing.assert_array_equal(part["distance"], ref.passages[:3])
+    assert not (out / RAIL_RESULT_NAME).exists()
+
+
 def test_a_full_disk_in_the_rail_study_says_its_checkpoint_is_valid(rail_only, tmp_path, monkeypatch):
     """The disk fills during the rail study (the journal's third append fails with ENOSPC, half
     written), then while its result file is written, then in its final stage (the figures):
