@@ -48,29 +48,10 @@ _PART_ROWS = {"trajectories": 1, "samples": 512}
 
 
 @dataclass(frozen=True, eq=False)
-class BatchSimulationResult:
-    """n wheelset trajectories at common output times.
-
-    Arrays carry a leading trajectory axis; ``result[i]`` is trajectory i as a
-    :class:`~railwear.wheelset.SimulationResult`. Fields as in
-    SimulationResult (with the trajectory axis first), and:
-
-    Attributes
-    ----------
-    V : (n,) forward speeds [m/s]
-    t : (n_t,) output times [s], common to all trajectories
-    states : (n, n_t, 4) (y [m], psi [rad], ydot [m/s], psidot [rad/s]); NaN after a failure
-    valid, creepages, normal_force, creep_force, s_wheel, y_wheel, angle, radius, a, b, s_rail :
-        (n, n_t, 2, K[, 3]) contact state at the output times (None with ``contacts=False``);
-        ``s_rail`` [m] the contact position on the rail profile (arc length)
-    roll, P_diss, P_drive : (n, n_t) roll [rad], dissipated creep power and frame power [W]
-    W_drive, W_diss : (n, n_t) the frame's work and the dissipated creep energy since
-        ``t_span[0]`` [J], integrated with the state (the Runge-Kutta quadrature of
-        P_drive and P_diss, outside the error control)
-    status : list of n messages ("finished" or why the trajectory stopped)
-    t_stop : (n,) time each trajectory reached [s]
-    nfev, n_steps, n_rejected : (n,) right-hand-side evaluations, accepted and rejected steps
-    """
+class BatchArrays:
+    """The arrays of a batch of trajectories at common output times, a leading trajectory
+    axis on each (their shapes and units: :class:`BatchSimulationResult` for wheelsets,
+    :class:`~railwear.wheelset.bogie_batch.BogieBatchResult` for bogies)."""
 
     V: np.ndarray
     t: np.ndarray
@@ -101,16 +82,44 @@ class BatchSimulationResult:
         return int(self.V.size)
 
     @property
+    def final_states(self):
+        """(n, n_state) each trajectory's state at the last output time."""
+        return self.states[:, -1].copy()
+
+
+@dataclass(frozen=True, eq=False)
+class BatchSimulationResult(BatchArrays):
+    """n wheelset trajectories at common output times.
+
+    Arrays carry a leading trajectory axis; ``result[i]`` is trajectory i as a
+    :class:`~railwear.wheelset.SimulationResult`. Fields as in
+    SimulationResult (with the trajectory axis first), and:
+
+    Attributes
+    ----------
+    V : (n,) forward speeds [m/s]
+    t : (n_t,) output times [s], common to all trajectories
+    states : (n, n_t, 4) (y [m], psi [rad], ydot [m/s], psidot [rad/s]); NaN after a failure
+    valid, creepages, normal_force, creep_force, s_wheel, y_wheel, angle, radius, a, b, s_rail :
+        (n, n_t, 2, K[, 3]) contact state at the output times (None with ``contacts=False``);
+        ``s_rail`` [m] the contact position on the rail profile (arc length)
+    roll, P_diss, P_drive : (n, n_t) roll [rad], dissipated creep power and frame power [W]
+    W_drive, W_diss : (n, n_t) the frame's work and the dissipated creep energy since
+        ``t_span[0]`` [J], integrated with the state (the Runge-Kutta quadrature of
+        P_drive and P_diss, outside the error control)
+    status : list of n messages ("finished" or why the trajectory stopped)
+    t_stop : (n,) time each trajectory reached [s]
+    nfev, n_steps, n_rejected : (n,) right-hand-side evaluations, accepted and rejected steps
+    """
+
+
+    @property
     def y(self):
         return self.states[..., 0]
 
     @property
     def psi(self):
         return self.states[..., 1]
-
-    @property
-    def final_states(self):
-        return self.states[:, -1].copy()
 
     def __getitem__(self, i) -> SimulationResult:
         """Trajectory i as a SimulationResult (needs the contact state: ``contacts=True``)."""

@@ -23,7 +23,7 @@ import numpy as np
 from .._warp import warp
 from ..errors import ConvergenceError, ParameterError
 from ..track import TrackInput
-from .batch import STATUS, BatchEngine, check_batch, check_curves, check_step_options, starting_steps, with_tracks
+from .batch import STATUS, BatchArrays, BatchEngine, check_batch, check_curves, check_step_options, starting_steps, with_tracks
 from .bogie import _ATOL1, CONTACT_FIELDS, N_BOGIE_STATE, BogieSimulationResult, wheelset_positions
 from .irregular import check_track_range, check_x0, track_state, track_table
 from .params import Curve, check_time_span
@@ -33,7 +33,7 @@ __all__ = ["BogieBatchEngine", "BogieBatchResult", "bogie_batch_engine", "is_bog
 
 
 @dataclass(frozen=True, eq=False)
-class BogieBatchResult:
+class BogieBatchResult(BatchArrays):
     """n bogie trajectories at common output times.
 
     Arrays carry a leading trajectory axis; ``result[i]`` is trajectory i as a
@@ -55,42 +55,10 @@ class BogieBatchResult:
     roll, P_diss, P_drive : (n, 2, n_t)
     """
 
-    V: np.ndarray
-    t: np.ndarray
-    states: np.ndarray
-    W_drive: np.ndarray
-    W_diss: np.ndarray
-    status: list
-    t_stop: np.ndarray
-    nfev: np.ndarray
-    n_steps: np.ndarray
-    n_rejected: np.ndarray
-    valid: np.ndarray | None = None
-    creepages: np.ndarray | None = None
-    normal_force: np.ndarray | None = None
-    creep_force: np.ndarray | None = None
-    s_wheel: np.ndarray | None = None
-    y_wheel: np.ndarray | None = None
-    angle: np.ndarray | None = None
-    radius: np.ndarray | None = None
-    a: np.ndarray | None = None
-    b: np.ndarray | None = None
-    roll: np.ndarray | None = None
-    P_diss: np.ndarray | None = None
-    P_drive: np.ndarray | None = None
-    s_rail: np.ndarray | None = None
-
-    def __len__(self):
-        return int(self.V.size)
-
     @property
     def angle_of_attack(self):
         """(n, n_t) angle of attack of the leading wheelsets [rad]."""
         return self.states[..., 1].copy()
-
-    @property
-    def final_states(self):
-        return self.states[:, -1].copy()
 
     def __getitem__(self, i) -> BogieSimulationResult:
         """Trajectory i as a BogieSimulationResult (needs ``contacts=True``)."""
