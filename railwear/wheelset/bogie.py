@@ -28,7 +28,7 @@ from scipy.optimize import root
 
 from ..errors import ConvergenceError, ParameterError
 from ..units import quantity, quantity_of
-from .model import SimulationResult, WheelsetModel
+from .model import SimulationResult, TrajectoryArrays, WheelsetModel
 from .irregular import check_track, check_track_range
 from .params import check_curve, check_speed, check_time_span
 from .sweep import linear_critical_speed
@@ -203,7 +203,7 @@ def wheelset_positions(x, b) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class BogieSimulationResult:
+class BogieSimulationResult(TrajectoryArrays):
     """A bogie trajectory.
 
     Attributes
@@ -222,25 +222,6 @@ class BogieSimulationResult:
     s_rail : (2, n_t, 2, K) contact positions on the rail profile (arc length) [m]
     """
 
-    V: float
-    t: np.ndarray
-    states: np.ndarray
-    valid: np.ndarray
-    creepages: np.ndarray
-    normal_force: np.ndarray
-    creep_force: np.ndarray
-    s_wheel: np.ndarray
-    y_wheel: np.ndarray
-    angle: np.ndarray
-    radius: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    roll: np.ndarray
-    P_diss: np.ndarray
-    P_drive: np.ndarray
-    status: str = ""
-    nfev: int = 0
-    s_rail: np.ndarray | None = None
 
     @property
     def y(self):
@@ -261,10 +242,6 @@ class BogieSimulationResult:
     def frame(self):
         """(n_t, 4) the frame's (y, psi, ydot, psidot)."""
         return self.states[:, 8:12]
-
-    @property
-    def final_state(self):
-        return self.states[-1].copy()
 
     def wheelset(self, i) -> SimulationResult:
         """Wheelset i (0 leading, 1 trailing) as a :class:`~railwear.wheelset.SimulationResult`."""

@@ -23,7 +23,39 @@ __all__ = ["WheelsetModel", "SimulationResult", "SweepResult", "classify_motion"
 
 
 @dataclass(frozen=True, eq=False)
-class SimulationResult:
+class TrajectoryArrays:
+    """The arrays of one simulated trajectory at its output times (their shapes and units:
+    :class:`SimulationResult` for a wheelset, :class:`~railwear.wheelset.BogieSimulationResult`
+    for a bogie, whose contact fields carry a leading wheelset axis)."""
+
+    V: float
+    t: np.ndarray
+    states: np.ndarray
+    valid: np.ndarray
+    creepages: np.ndarray
+    normal_force: np.ndarray
+    creep_force: np.ndarray
+    s_wheel: np.ndarray
+    y_wheel: np.ndarray
+    angle: np.ndarray
+    radius: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    roll: np.ndarray
+    P_diss: np.ndarray
+    P_drive: np.ndarray
+    status: str = ""
+    nfev: int = 0
+    s_rail: np.ndarray | None = None
+
+    @property
+    def final_state(self):
+        """The state at the last output time."""
+        return self.states[-1].copy()
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult(TrajectoryArrays):
     """A wheelset trajectory.
 
     Attributes
@@ -48,25 +80,6 @@ class SimulationResult:
     s_rail : (n_t, 2, K) contact position on the rail profile (arc length) [m]
     """
 
-    V: float
-    t: np.ndarray
-    states: np.ndarray
-    valid: np.ndarray
-    creepages: np.ndarray
-    normal_force: np.ndarray
-    creep_force: np.ndarray
-    s_wheel: np.ndarray
-    y_wheel: np.ndarray
-    angle: np.ndarray
-    radius: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    roll: np.ndarray
-    P_diss: np.ndarray
-    P_drive: np.ndarray
-    status: str = ""
-    nfev: int = 0
-    s_rail: np.ndarray | None = None
 
     @property
     def y(self):
@@ -75,10 +88,6 @@ class SimulationResult:
     @property
     def psi(self):
         return self.states[:, 1]
-
-    @property
-    def final_state(self):
-        return self.states[-1].copy()
 
 
 class WheelsetModel:
