@@ -21,12 +21,14 @@ default 64, quick 16, each on its own ERRI B176 low-level realisation, 3-150 m, 
 x = 0) against the same batch on the ideal track, same process, the ratio of wall
 times and of right-hand-side evaluations.  Part ``sampling`` (not in the default parts): the error
 of an ensemble's mean wear power against the sampling interval and the patch grid (``--sampling``
-members, default 16; see :func:`sampling`). ``--baseline`` adds to part ``ensemble`` the run as
+members, default 16; see :func:`sampling`). Part ``scheme`` (not in the default parts): stratified
+against regular samples in time, the ensemble and one SciPy trajectory each way, with the error
+against a 0.25 ms reference (see :func:`scheme`). ``--baseline`` adds to part ``ensemble`` the run as
 before the split launches and the 1 ms default sampling, in the same process.  Prints one JSON line
 at the end.
 
     python benchmarks/bench_dynamics.py [--quick] [--device cpu|cuda:0] [--batch 1,16,64]
-        [--parts base,batch,ensemble,many,irregular,sampling] [--ensemble 64] [--baseline] [--many 1024]
+        [--parts base,batch,ensemble,many,irregular,sampling,scheme] [--ensemble 64] [--baseline] [--many 1024]
         [--many-time 10] [--irregular 64] [--sampling 16]
 
 ``--quick`` shortens everything (2 s of running, an ensemble of 16, 64 x 1 s).
@@ -183,6 +185,8 @@ def ensembles(model, V, args, parts):
             out["ensemble"]["baseline"] = baseline(model, V, K, ens, t_one)
     if "sampling" in parts:
         out["sampling"] = sampling(model, V, args)
+    if "scheme" in parts:
+        out["scheme"] = scheme(model, V, args)
     if "irregular" in parts:
         out["irregular"] = irregular(model, V, args)
     if "many" in parts:
@@ -197,6 +201,49 @@ def ensembles(model, V, args, parts):
               f"{n * T / dt:.1f} simulated trajectory-s per s ({w.info['n_patches']} patches; "
               + ", ".join(f"{k} {v:.2f} s" for k, v in w.info["timings"].items()) + ")")
     return out
+
+
+def scheme(model, V, args, dt_ref=2.5e-4, tol_ref=0.005):
+    """Stratified against regular samples in time (``railwear.wear.sampling.STRATIFIED``), same process:
+    ``mean_wear_power`` of ``--ensemble`` members (default 64; engine "batch") and of one trajectory on
+    the SciPy path, each with the default averaging (1 ms), and for the error a reference of the same
+    members sampled every ``dt_ref`` [s] to ``tol_ref``: wall time, the members' mean simulated time
+    after the transient, patches, relative L2 distance of the mean to the reference."""
+    from railwear.wear import mean_wear_power
+    from railwear.wear import sampling as smp
+
+    K = args.ensemble or (16 if args.quick else 64)
+    keep, rows = smp.STRATIFIED, {}
+    try:
+        ref = mean_wear_power(model, V, ensemble=K, engine="batch", dt_sample=dt_ref, tol=tol_ref)
+        for strat in (False, True):
+            smp.STRATIFIED = strat
+            name = "stratified" if strat else "regular"
+            t0 = time.perf_counter()
+            one = mean_wear_power(model, V, engine="scipy")
+            t_one = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            ens = mean_wear_power(model, V, ensemble=K, engine="batch")
+            t_ens = time.perf_counter() - t0
+            rows[name] = {"ensemble_wall_s": t_ens, "scipy_one_wall_s": t_one, "timings": ens.info["timings"],
+                          "member_t_total_mean": float(np.mean(ens.info["member_t_total"])),
+                          "scipy_t_total": one.t_total, "n_patches": ens.info["n_patches"],
+                          "rel_L2_to_reference": float(np.linalg.norm(ens.power - ref.power)
+                                                       / np.linalg.norm(ref.power))}
+            r = rows[name]
+            print(f"  {name} samples: ensemble of {K} {t_ens:.2f} s ({r['n_patches']} patches, members "
+                  f"{r['member_t_total_mean']:.2f} s each after the transient, "
+                  + ", ".join(f"{k} {v:.2f} s" for k, v in ens.info["timings"].items())
+                  + f"), {100 * r['rel_L2_to_reference']:.2f} % (L2) from the reference; one SciPy trajectory "
+                  f"{t_one:.2f} s ({one.t_total:.2f} s)")
+    finally:
+        smp.STRATIFIED = keep
+    rows["reference"] = {"dt_sample": dt_ref, "tol": tol_ref,
+                         "member_t_total_mean": float(np.mean(ref.info["member_t_total"]))}
+    rows["ensemble_stratified_over_scipy_one_regular"] = (rows["stratified"]["ensemble_wall_s"]
+                                                          / rows["regular"]["scipy_one_wall_s"])
+    print(f"  the stratified ensemble over the regular SciPy trajectory: x{rows['ensemble_stratified_over_scipy_one_regular']:.2f}")
+    return rows
 
 
 def baseline(model, V, K, ens, t_one):

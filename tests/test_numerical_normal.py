@@ -255,7 +255,7 @@ def _power_case(normal, tangential):
         warnings.simplefilter("ignore", ContactWarning)
         return mean_wear_power(model, 170.0, normal=normal, tangential=tangential, averaging="fixed",
                                initial_state=(6e-3, 0.0, 0.0, 0.0), t_transient=0.0, t_chunk=0.1, t_max=0.2,
-                               dt_sample=2e-3, nx=16, ny=16)
+                               dt_sample=1e-3, nx=16, ny=16)
 
 
 def _centroid(wp):
@@ -264,9 +264,11 @@ def _centroid(wp):
 
 
 def test_mean_power_numerical_against_hertz_on_new_profiles():
-    """S1002/UIC60 1:40, 170 m/s from 6 mm, 0.2 s (221 patches, 16 x 16 cells), FASTSIM: the
+    """S1002/UIC60 1:40, 170 m/s from 6 mm, 0.2 s sampled every 1 ms (16 x 16 cells), FASTSIM: the
     mean power with normal="numerical" carries the total power of the Hertz one within 10 %
-    (measured 6 %: the same creepages, patches of about the Hertz size on the new profiles)
+    (measured 6.7 %, and 5.5 % on the same run sampled every 0.25 ms: the same creepages, patches
+    of about the Hertz size on the new profiles; 2 ms samples, 100 of them, scatter the ratio by a
+    few per cent with the sample instants)
     and puts its centroid on the profile within 3 mm of it (measured 2.2 mm toward the field
     side, against patch half-widths of 3-10 mm). The distributions along the profile
     differ more (relative L2 0.45): the numerical patches of the tread and flange-root contacts

@@ -205,3 +205,48 @@ def test_fused_kernel_four_strips_per_thread_is_bit_identical():
         np.testing.assert_array_equal(four, one)
     with pytest.raises(ParameterError, match="kernel"):
         fastsim_on_profile(*args, kernel="patches", **kw)
+
+
+# ---------------------------------------------------------------------------
+# Sampling in time (railwear.wear.sampling.sample_times)
+# ---------------------------------------------------------------------------
+
+def test_sample_times_put_one_sample_in_each_interval_and_continue_over_chunks(monkeypatch):
+    import railwear.wear.sampling as smp
+
+    t, k = smp.sample_times(0.5, 1e-3)
+    assert t.size == 501 and k == 500 and t[0] == 0.0 and t[-1] == 0.5
+    i = np.arange(1, 500)
+    assert np.all(t[1:-1] > (i - 1) * 1e-3) and np.all(t[1:-1] < i * 1e-3)   # interval i holds sample i
+    t2, k2 = smp.sample_times(0.5, 1e-3, k)                                  # the next chunk goes on
+    assert k2 == 1000 and not np.allclose(t2[1:-1], t[1:-1])
+    np.testing.assert_allclose(t2[1:-1] / 1e-3 - (i - 1), np.mod((500 + i) * smp._WEYL, 1.0), atol=1e-9)
+    assert smp.sample_times(0.25, 1e-3, 7)[0].size == 251 and smp.sample_times(1e-4, 1e-3)[0].size == 2
+    monkeypatch.setattr(smp, "STRATIFIED", False)
+    np.testing.assert_array_equal(smp.sample_times(0.5, 1e-3, 123)[0], np.linspace(0.0, 0.5, 501))
+
+
+def test_stratified_samples_give_the_time_mean_distribution_of_a_periodic_motion(monkeypatch):
+    """The time-mean distribution of a periodic position x = sin(2 pi t / T) is the arcsine law
+    (share of time in [a, b]: (asin b - asin a) / pi). Sampled every 1 ms on the 57.01 ms period of
+    flange hunting at 153 m/s, whose 57 samples a period nearly repeat their phases, the histogram
+    on 400 bins after 2 s lies 0.13 (relative L2) from the law with the stratified samples; an
+    independent random sample of the same size (2,000) would lie about 0.31 off, the regular grid
+    lies 0.80 off (it needs about 5.5 s, the period of its phases' drift, to settle)."""
+    import railwear.wear.sampling as smp
+
+    T, edges = 57.01e-3, np.linspace(-1.0, 1.0, 401)
+    law = np.diff(np.arcsin(edges)) / np.pi
+
+    def error_after(t_total):
+        k, t0, xs = 0, 0.0, []
+        while t0 < t_total - 1e-12:
+            t, k = smp.sample_times(0.5, 1e-3, k)
+            xs.append(np.sin(2.0 * np.pi * (t0 + t[1:]) / T))
+            t0 += 0.5
+        x = np.concatenate(xs)
+        return np.linalg.norm(np.histogram(x, edges)[0] / x.size - law) / np.linalg.norm(law)
+
+    assert error_after(2.0) < 0.2
+    monkeypatch.setattr(smp, "STRATIFIED", False)
+    assert error_after(2.0) > 0.5

@@ -79,11 +79,13 @@ class Averaging:
     t_chunk : float
         Averaging chunk [s]: the mean is checked after each.
     dt_sample : float
-        Sampling interval of the contact states [s], <= ``t_chunk``. The default 1 ms: on
-        S1002/UIC60 1:40 in flange hunting at 153 m/s (57 samples a cycle) the mean of 16
-        members over 2 s lies 1.0 % (relative L2) from the one sampled every 0.25 ms, as
-        at 0.5 ms, and the converged mean of 64 members moves by 0.05 % from 0.5 to 1 ms
-        (``benchmarks/RESULTS.md``, "The ensemble of 64").
+        Sampling interval of the contact states [s], <= ``t_chunk``: one sample in each
+        interval, at a golden-ratio fraction of it (stratified in time,
+        :func:`railwear.wear.sampling.sample_times`; docs/theory/wear.md, "Sampling in
+        time"). The default 1 ms: on S1002/UIC60 1:40 in flange hunting at 153 m/s (57
+        samples a cycle) the converged mean of 64 members lies 0.13 % (relative L2) from
+        the one sampled every 0.25 ms (``benchmarks/RESULTS.md``, "Stratified samples in
+        time").
     t_max : float
         Longest averaging time [s] (the averaging time in "fixed" mode).
     initial_state : tuple

@@ -37,7 +37,7 @@ from ..wheelset import WheelsetModel, check_speed
 from .ensemble import _check_ensemble
 from .laws import EnergyLaw, WearLaw
 from .mean import ENGINE_RTOL, _averaging, _initial_states
-from .sampling import _Member, _patch_power, _stepper
+from .sampling import _Member, _patch_power, _stepper, sample_times
 
 __all__ = ["RailWear", "rail_wear_per_passage", "rail_passage_sums"]
 
@@ -215,12 +215,13 @@ def rail_wear_per_passage(model: WheelsetModel, V, *, averaging=None, law=None, 
     timings["ode"] += time.perf_counter() - tic
     members = [_Member(2 * n_r, 2 if cell else 1) for _ in range(K)]
     active = np.arange(K)
-    hist, n_patch, t_done, band = [], 0, 0.0, [np.inf, -np.inf]
+    hist, n_patch, t_done, band, k_smp = [], 0, 0.0, [np.inf, -np.inf], 0
     while active.size and t_done < avg.t_max - 1e-12:
         tc = min(avg.t_chunk, avg.t_max - t_done)
-        n_out = max(2, int(round(tc / avg.dt_sample)) + 1)
+        t_out, k_smp = sample_times(tc, avg.dt_sample, k_smp)
+        n_out = t_out.size
         tic = time.perf_counter()
-        smp, q_end = chunk(q[active], np.linspace(0.0, tc, n_out), active)
+        smp, q_end = chunk(q[active], t_out, active)
         timings["ode"] += time.perf_counter() - tic
         q[active] = q_end
         smp = {k: v[:, 1:] for k, v in smp.items()}      # the first sample is the previous chunk's last

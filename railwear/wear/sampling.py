@@ -47,6 +47,39 @@ EXACT_WARM = True
 #: wide batches.
 EXACT_WAVE = {"cpu": 1, "cuda": 512}
 
+#: Samples stratified in time (:func:`sample_times`): the k-th sample of the run lies at a
+#: fraction frac(k g) of its interval of ``dt_sample``, g = (sqrt 5 - 1) / 2 (a Weyl sequence);
+#: False: every sample at its interval's end (a regular grid; the baseline of
+#: ``benchmarks/bench_dynamics.py --parts scheme``).
+STRATIFIED = True
+
+#: The fractional part of the golden ratio: the offsets of the stratified samples
+_WEYL = 0.5 * (5.0 ** 0.5 - 1.0)
+
+
+def sample_times(tc, dt_sample, k0=0):
+    """Output times [s] of one averaging chunk of length ``tc`` [s] and the sample count after it.
+
+    The chunk is cut into ``n = max(1, round(tc / dt_sample))`` intervals of ``tc / n``; the
+    returned times are 0 (the chunk's start, the previous chunk's last output, not a sample),
+    one sample in each interval and ``tc`` (the chunk's end, the sample of its last interval).
+    With :data:`STRATIFIED` the sample of interval i (the run's sample ``k0 + i``, i = 1, 2, ...)
+    lies at ``(i - 1 + frac((k0 + i) g)) tc / n``, g the golden ratio's fractional part. A
+    regular grid whose interval nearly divides the motion's period (1 ms on the 57.01 ms cycle
+    of flange hunting at 153 m/s) revisits the same phases for about a hundred periods before
+    the running mean settles; the offsets break that drift (the members converge in half the
+    time there, closer to a finely sampled mean), at the price of a little scatter where the
+    regular grid had no drift to wait for (``docs/theory/wear.md``, "Sampling in time"). Each
+    sample still stands for one interval, so the time mean is their plain mean. Returns
+    ``(t (n + 1,), k0 + n)``."""
+    n = max(1, int(round(tc / dt_sample)))
+    t = np.linspace(0.0, tc, n + 1)
+    if STRATIFIED and n > 1:
+        i = np.arange(1, n)
+        t[1:-1] = (i - 1 + np.mod((k0 + i) * _WEYL, 1.0)) * (tc / n)
+    return t, k0 + n
+
+
 #: Most patch cells solved in one call (one chunk's patches of all members are split
 #: into calls of at most this many cells: about 70 bytes a cell).
 _CELLS_PER_CALL = 25_000_000
@@ -523,12 +556,13 @@ def _run_members(model, ws_model, n_ws, V, Q, s_grid, *, engine, sim_kw, curve, 
     active = np.arange(K)
     hists = [[] for _ in range(n_groups)]
     n_patch = np.zeros(K, dtype=int)
-    t_done = 0.0
+    t_done, k_smp = 0.0, 0
     while active.size and t_done < t_max - 1e-12:
         tc = min(t_chunk, t_max - t_done)
-        n_out = max(2, int(round(tc / dt_sample)) + 1)
+        t_out, k_smp = sample_times(tc, dt_sample, k_smp)
+        n_out = t_out.size
         tic = time.perf_counter()
-        smp, q_end = chunk(q[active], np.linspace(0.0, tc, n_out), active)
+        smp, q_end = chunk(q[active], t_out, active)
         timings["ode"] += time.perf_counter() - tic
         q[active] = q_end
         smp = {k: v[:, 1:] for k, v in smp.items()}      # the first sample is the previous chunk's last
