@@ -157,6 +157,19 @@ def main(argv=None):
     return out
 
 
+def one_and_ensemble(model, V, K):
+    """``mean_wear_power`` of one trajectory on the SciPy path and of K members on the batched engine,
+    default averaging: (one, its wall time [s], ensemble, its wall time [s])."""
+    from railwear.wear import mean_wear_power
+
+    t0 = time.perf_counter()
+    one = mean_wear_power(model, V, engine="scipy")
+    t_one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ens = mean_wear_power(model, V, ensemble=K, engine="batch")
+    return one, t_one, ens, time.perf_counter() - t0
+
+
 def ensembles(model, V, args, parts):
     """The ensemble rows (see the module docstring)."""
     from railwear.wear import mean_wear_power
@@ -165,12 +178,7 @@ def ensembles(model, V, args, parts):
     if "ensemble" in parts:
         K = args.ensemble or (16 if args.quick else 64)
         mean_wear_power(model, V, ensemble=2, t_transient=0.1, t_max=0.5, averaging="fixed")  # warm-up
-        t0 = time.perf_counter()
-        one = mean_wear_power(model, V, engine="scipy")
-        t_one = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        ens = mean_wear_power(model, V, ensemble=K, engine="batch")
-        t_ens = time.perf_counter() - t0
+        one, t_one, ens, t_ens = one_and_ensemble(model, V, K)
         l2 = float(np.linalg.norm(ens.power - one.power) / np.linalg.norm(one.power))
         out["ensemble"] = {"members": K, "wall_s": t_ens, "scipy_one_wall_s": t_one, "ratio_to_scipy_one": t_ens / t_one,
                            "timings": ens.info["timings"], "scipy_timings": one.info["timings"],
@@ -219,12 +227,7 @@ def scheme(model, V, args, dt_ref=2.5e-4, tol_ref=0.005):
         for strat in (False, True):
             smp.STRATIFIED = strat
             name = "stratified" if strat else "regular"
-            t0 = time.perf_counter()
-            one = mean_wear_power(model, V, engine="scipy")
-            t_one = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            ens = mean_wear_power(model, V, ensemble=K, engine="batch")
-            t_ens = time.perf_counter() - t0
+            one, t_one, ens, t_ens = one_and_ensemble(model, V, K)
             rows[name] = {"ensemble_wall_s": t_ens, "scipy_one_wall_s": t_one, "timings": ens.info["timings"],
                           "member_t_total_mean": float(np.mean(ens.info["member_t_total"])),
                           "scipy_t_total": one.t_total, "n_patches": ens.info["n_patches"],
