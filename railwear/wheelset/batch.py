@@ -112,7 +112,6 @@ class BatchSimulationResult(BatchArrays):
     nfev, n_steps, n_rejected : (n,) right-hand-side evaluations, accepted and rejected steps
     """
 
-
     @property
     def y(self):
         return self.states[..., 0]

@@ -222,7 +222,6 @@ class BogieSimulationResult(TrajectoryArrays):
     s_rail : (2, n_t, 2, K) contact positions on the rail profile (arc length) [m]
     """
 
-
     @property
     def y(self):
         """(2, n_t) lateral shifts of the wheelsets [m]."""

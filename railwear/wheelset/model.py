@@ -80,7 +80,6 @@ class SimulationResult(TrajectoryArrays):
     s_rail : (n_t, 2, K) contact position on the rail profile (arc length) [m]
     """
 
-
     @property
     def y(self):
         return self.states[:, 0]
