@@ -23,7 +23,8 @@ import numpy as np
 from .._warp import warp
 from ..errors import ConvergenceError, ParameterError
 from ..track import TrackInput
-from .batch import STATUS, BatchArrays, BatchEngine, check_batch, check_curves, check_step_options, starting_steps, with_tracks
+from .batch import STATUS, BatchArrays, BatchEngine
+from .batch_inputs import check_batch, check_curves, check_step_options, starting_steps, with_tracks
 from .bogie import _ATOL1, CONTACT_FIELDS, N_BOGIE_STATE, BogieSimulationResult, wheelset_positions
 from .irregular import check_track_range, check_x0, track_state, track_table
 from .params import Curve, check_time_span
