@@ -6,8 +6,9 @@ conserving mapping onto the wheel profile's arc length; its kernel is
 ``railwear.kernels.wear``), :mod:`~railwear.wear.mean` (:func:`mean_wear_power`,
 :class:`Averaging`, :class:`WearPower`), :mod:`~railwear.wear.collective_mean`
 (:func:`mean_wear_powers`: the means of several running conditions in one batched run),
-:mod:`~railwear.wear.sampling` (the chunked runs of
-an engine, the batched patch solves and the running mean of one trajectory),
+:mod:`~railwear.wear.sampling` (the samples' times, the chunked runs of
+an engine and the batched patch solves), :mod:`~railwear.wear.chunks` (the running mean of one
+trajectory and the chunked run of many to their means, the wheel's and the rail's),
 :mod:`~railwear.wear.ensemble` (initial states of an ensemble and the attractor
 of a member) and :mod:`~railwear.wear.laws` (energy, Archard/KTH and USFD T-gamma laws) and :mod:`~railwear.wear.cellwise` (the laws
 applied cell by cell in the solved patches, mapped onto the profile). SI units: power densities in W/m^2, strip

@@ -28,7 +28,8 @@ from ..wheelset import N_BOGIE_STATE, BogieModel, WheelsetModel, check_bogie_sta
 from .ensemble import ATTRACTORS, BOGIE_ENSEMBLE_REGION, ENSEMBLE_REGION, FLANGE_SHARE, _check_ensemble, \
     _check_seed, attractor_of, ensemble_states
 from .laws import WearLaw
-from .sampling import FLANGE_ANGLE, _run_members
+from .chunks import _run_members
+from .sampling import FLANGE_ANGLE
 
 __all__ = ["Averaging", "WearPower", "mean_wear_power", "FLANGE_ANGLE", "MOTION_CODES", "ATTRACTORS",
            "ENSEMBLE_REGION", "BOGIE_ENSEMBLE_REGION", "FLANGE_SHARE", "WHEELS", "ENGINE_RTOL", "ensemble_states",
@@ -527,7 +528,7 @@ def _setup(model, averaging, initial_state, ensemble, raise_on_failure, sim_kw, 
 
 
 def _run(run, V, Q, curve, track, n_stable, min_chunks, wear_law, group=None, n_groups=1):
-    """:func:`railwear.wear.sampling._run_members` with the settings of ``run``."""
+    """:func:`railwear.wear.chunks._run_members` with the settings of ``run``."""
     avg = run.avg
     return _run_members(run.model, run.ws_model, run.n_ws, V, Q, run.s_grid, engine=avg.engine, sim_kw=run.sim_kw,
                         curve=curve, track=track, t_transient=avg.t_transient, t_chunk=avg.t_chunk,

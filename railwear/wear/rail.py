@@ -27,7 +27,6 @@ passage along the rail profile (:class:`RailWear`). Theory: docs/theory/rail_wea
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,7 +36,8 @@ from ..wheelset import WheelsetModel, check_speed
 from .ensemble import _check_ensemble
 from .laws import EnergyLaw, WearLaw
 from .mean import ENGINE_RTOL, _averaging, _initial_states
-from .sampling import _Member, _patch_power, _stepper, sample_times
+from .chunks import _Member, run_chunks
+from .sampling import _patch_power, _stepper
 
 __all__ = ["RailWear", "rail_wear_per_passage", "rail_passage_sums"]
 
@@ -210,37 +210,21 @@ def rail_wear_per_passage(model: WheelsetModel, V, *, averaging=None, law=None, 
     transient, chunk = _stepper(model, avg.engine, V, sim_kw, curve=curve, track=track)
     K = Q.shape[0]
     timings = {"ode": 0.0, "patch_build": 0.0, "patch_solve": 0.0, "accumulate": 0.0}
-    tic = time.perf_counter()
-    q = transient(Q, avg.t_transient) if avg.t_transient > 0 else Q.copy()
-    timings["ode"] += time.perf_counter() - tic
     members = [_Member(2 * n_r, 2 if cell else 1) for _ in range(K)]
-    active = np.arange(K)
-    hist, n_patch, t_done, band, k_smp = [], 0, 0.0, [np.inf, -np.inf], 0
-    while active.size and t_done < avg.t_max - 1e-12:
-        tc = min(avg.t_chunk, avg.t_max - t_done)
-        t_out, k_smp = sample_times(tc, avg.dt_sample, k_smp)
-        n_out = t_out.size
-        tic = time.perf_counter()
-        smp, q_end = chunk(q[active], t_out, active)
-        timings["ode"] += time.perf_counter() - tic
-        q[active] = q_end
-        smp = {k: v[:, 1:] for k, v in smp.items()}      # the first sample is the previous chunk's last
+    n_patch, band = [0], [np.inf, -np.inf]
+
+    def sums(smp, rows, active):
         lo, hi = _band(smp)
-        band = [min(band[0], lo), max(band[1], hi)]
-        cuts = np.array([members[i].cut(smp["states"][j, :, 0]) for j, i in enumerate(active)])
-        rows = 2 * np.arange(active.size)[:, None] + (np.arange(n_out - 1)[None, :] >= cuts[:, None])
+        band[:] = [min(band[0], lo), max(band[1], hi)]
         acc, npt, tm = rail_passage_sums(model, V, smp, rows, 2 * active.size, s_rail, tangential=avg.tangential,
                                          nx=avg.nx, ny=avg.ny, bound=avg.bound, law=law if cell else None)
-        for k in timings:
-            timings[k] += tm.get(k, 0.0)
-        n_patch += npt
-        t_done += tc
-        done = np.array([members[i].add(smp, j, cuts[j], acc[2 * j:2 * j + 2], tc, tol_c, n_stable, min_chunks)
-                         for j, i in enumerate(active)])
-        ch = [members[i].hist[-1] for i in active if members[i].hist]
-        if ch:
-            hist.append(max(ch))
-        active = active[~done]
+        n_patch[0] += npt
+        return acc.reshape(active.size, 2, *acc.shape[1:]), tm
+
+    (hist,), _ = run_chunks(transient, chunk, Q, members, sums, t_transient=avg.t_transient, t_chunk=avg.t_chunk,
+                            dt_sample=avg.dt_sample, t_max=avg.t_max, tol=tol_c, n_stable=n_stable,
+                            min_chunks=min_chunks, timings=timings)
+    n_patch = n_patch[0]
     converged = all(m.converged for m in members)
     if not converged and raise_on_failure:
         bad = [i for i, m in enumerate(members) if not m.converged]
