@@ -90,7 +90,7 @@ def test_every_recorded_state_has_the_wheel_measures_of_its_worn_profile(study):
 def test_a_profile_the_gauges_cannot_measure_does_not_stop_the_study(tmp_path, monkeypatch):
     """Where wheel_measures fails (a profile without a flange left), the state records NaN and the
     result's messages say why; the study runs to its end."""
-    import railwear.evolution.operators as ops
+    import railwear.evolution.wear_operator as ops
 
     def no_flange(profile, reference=None, **kw):
         raise ProfileError("wheel_measures: the flange tip does not reach the measuring height")

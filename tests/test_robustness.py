@@ -695,7 +695,7 @@ def test_contact_solver_failure_inside_the_wheelset_operator(monkeypatch, tmp_pa
     """The real operator (geometry -> wheelset -> mean wear power): the mean
     wear power fails to converge at its 2nd evaluation (after one accepted
     explicit step) -> ConvergenceError out of run_study, checkpoint of step 1."""
-    import railwear.evolution.operators as ws  # the module that calls mean_wear_power
+    import railwear.evolution.wear_operator as ws  # the module that calls mean_wear_power
     from railwear.study import default_config, load_config
     from railwear.errors import ConvergenceError
     from railwear.study import read_results, run_study

@@ -583,7 +583,7 @@ def test_diagnostics_only_where_an_evaluation_can_be_a_state(tmp_path, monkeypat
     diagnostics (conicity here) are computed in the evaluations at the states alone, one per
     recorded state, and the history holds them at every state; the operator's own default
     (``diagnose``) is back on after the run."""
-    from railwear.evolution import operators
+    from railwear.evolution import wear_operator as operators
 
     calls = []
     real = operators.equivalent_conicity

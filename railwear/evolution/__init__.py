@@ -17,10 +17,11 @@ applies a wear law. Only the wheel wears; the rail stays new.
 
 Modules
 -------
-* :mod:`~railwear.evolution.operators` -- the wear-speed operators
-  (:class:`PowerOperator`, :class:`WearOperator` on the real chain,
-  :class:`SyntheticOperator` for tests and sweeps, :func:`as_operator` for a
-  plain callable) and :class:`Evaluation`.
+* :mod:`~railwear.evolution.operators` -- the wear-speed operators' interface
+  (:class:`PowerOperator`, :func:`as_operator` for a plain callable) and
+  :class:`Evaluation`; :mod:`~railwear.evolution.wear_operator` -- :class:`WearOperator`
+  on the real chain; :mod:`~railwear.evolution.synthetic` -- :class:`SyntheticOperator`
+  for tests and sweeps.
 * :mod:`~railwear.evolution.collective` -- load collectives: :class:`LoadCase`
   (a running condition and its share of the distance) and
   :class:`CollectiveOperator` (the weighted sum of the cases' wear rates).
@@ -112,7 +113,9 @@ from .rail import (GAUGE_FACE_DEPTH, RailMeasures, RailStudyResult, RailWearOper
                    rail_measures, rail_study_result, run_rail_study)
 from .sides import SIDES, WHEELS, mean_sides, split_sides
 from .collective import BALANCED_CANT_LIMIT, CASE_INFO, CollectiveOperator, LoadCase, balanced_superelevation
-from .operators import (
+from .operators import Evaluation, PowerOperator, as_operator
+from .synthetic import SyntheticOperator
+from .wear_operator import (
     GEOMETRY_OPTIONS,
     MEAN_INFO,
     MEMBER_INFO,
@@ -122,11 +125,7 @@ from .operators import (
     UNIQUENESS_KW,
     UNIQUENESS_STATES,
     UNIQUENESS_TOL,
-    Evaluation,
-    PowerOperator,
-    SyntheticOperator,
     WearOperator,
-    as_operator,
     phase_window,
 )
 

@@ -42,7 +42,8 @@ from ..track import Irregularities
 from ..wear import ATTRACTORS, Averaging, mean_wear_power, mean_wear_powers
 from .sides import mean_sides
 from ..wheelset import GRAVITY, Curve, check_speed
-from .operators import MEMBER_INFO, Evaluation, WearOperator, phase_window
+from .operators import Evaluation
+from .wear_operator import MEMBER_INFO, WearOperator, phase_window
 
 __all__ = ["LoadCase", "CollectiveOperator", "balanced_superelevation", "BALANCED_CANT_LIMIT", "CASE_INFO",
            "TRACK_DX"]

@@ -37,7 +37,8 @@ from ..geometry import WheelRailGeometry
 from ..wear import EnergyLaw, WearLaw, rail_wear_per_passage
 from ..wheelset import GRAVITY, WheelsetModel
 from .integrators import PASSAGES, integrate
-from .operators import GEOMETRY_OPTIONS, MODEL_OPTIONS, POWER_OPTIONS, Evaluation, _options
+from .operators import Evaluation
+from .wear_operator import GEOMETRY_OPTIONS, MODEL_OPTIONS, POWER_OPTIONS, _options
 
 __all__ = ["RailMeasures", "rail_measures", "RailWearOperator", "RailStudyResult", "run_rail_study",
            "rail_study_result", "mgt_per_passage", "GAUGE_FACE_DEPTH"]
