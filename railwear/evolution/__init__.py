@@ -25,10 +25,11 @@ Modules
 * :mod:`~railwear.evolution.collective` -- load collectives: :class:`LoadCase`
   (a running condition and its share of the distance) and
   :class:`CollectiveOperator` (the weighted sum of the cases' wear rates).
-* :mod:`~railwear.evolution.integrators` -- the integrators, :func:`integrate`
-  and :class:`EvolutionResult`; their independent variable (:class:`Variable`:
-  :data:`DISTANCE` in metres by default, :data:`PASSAGES` for the rail) names
-  the unit of their steps and messages.
+* :mod:`~railwear.evolution.integrators` -- the integrators; their independent
+  variable (:class:`Variable`: :data:`DISTANCE` in metres by default,
+  :data:`PASSAGES` for the rail) names the unit of their steps and messages.
+* :mod:`~railwear.evolution.drive` -- :func:`integrate` (an integrator run over
+  a distance) and :class:`EvolutionResult`.
 * :mod:`~railwear.evolution.tableau` -- Butcher tableaus, the step-size
   controller and the (fixed) floating-point order of the stage sums.
 * :mod:`~railwear.evolution.diagnostics` -- quadrature weights, the
@@ -88,14 +89,13 @@ included), and is what the study runner checkpoints.
 """
 
 from .diagnostics import cell_weights, high_wavenumber_energy, laplacian, total_variation, worn_volume
+from .drive import STATUSES, EvolutionResult, integrate
 from .integrators import (
     METHODS,
     RK12,
     RK23,
-    STATUSES,
     ButcherTableau,
     Euler,
-    EvolutionResult,
     ExplicitRungeKutta,
     Heun,
     Integrator,
@@ -106,7 +106,6 @@ from .integrators import (
     Variable,
     DISTANCE,
     PASSAGES,
-    integrate,
     make_integrator,
 )
 from .rail import (GAUGE_FACE_DEPTH, RailMeasures, RailStudyResult, RailWearOperator, mgt_per_passage,

@@ -36,7 +36,8 @@ from ..errors import ParameterError, ProfileError
 from ..geometry import WheelRailGeometry
 from ..wear import EnergyLaw, WearLaw, rail_wear_per_passage
 from ..wheelset import GRAVITY, WheelsetModel
-from .integrators import PASSAGES, integrate
+from .drive import integrate
+from .integrators import PASSAGES
 from .operators import Evaluation
 from .wear_operator import GEOMETRY_OPTIONS, MODEL_OPTIONS, POWER_OPTIONS, _options
 
