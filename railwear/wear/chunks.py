@@ -112,8 +112,8 @@ def run_chunks(transient, chunk, Q, members, sums, *, t_transient, t_chunk, dt_s
     cut, 2 j + 1 after it) and returns (sums indexed by member j of the chunk, timings [s]).
     Each chunk is one engine call for all members still running; a member stops at its own
     converged mean (:meth:`_Member.add`). ``group`` (K,) numbers the members' groups (0 ..
-    ``n_groups`` - 1), each with its own history. ``timings`` [s] is added to ("ode" and the
-    keys of ``sums``'). Returns (histories (n_groups lists of the largest relative change of
+    ``n_groups`` - 1), each with its own history. ``timings`` [s] is added to (its keys: "ode"
+    here, the others from ``sums``'). Returns (histories (n_groups lists of the largest relative change of
     the group's members after each chunk it ran), loaded samples per member (K,))."""
     K = Q.shape[0]
     group = np.zeros(K, dtype=int) if group is None else np.asarray(group, dtype=int)
@@ -136,8 +136,8 @@ def run_chunks(transient, chunk, Q, members, sums, *, t_transient, t_chunk, dt_s
         cuts = np.array([members[i].cut(smp["states"][j, :, 0]) for j, i in enumerate(active)])
         rows = 2 * np.arange(active.size)[:, None] + (np.arange(n_out - 1)[None, :] >= cuts[:, None])
         acc, tm = sums(smp, rows, active)
-        for k in tm:
-            timings[k] = timings.get(k, 0.0) + tm[k]
+        for k in timings:
+            timings[k] += tm.get(k, 0.0)
         loaded = smp["valid"] & (smp["normal_force"] > 0)
         n_patch[active] += loaded.reshape(active.size, -1).sum(axis=1)
         t_done += tc
