@@ -411,7 +411,7 @@ def test_averaging_settings():
                        (dict(nx=1), "nx"), (dict(initial_state=(0, 0, 0)), "initial_state")):
         with pytest.raises(ParameterError, match=match):
             Averaging(**bad)
-    from railwear.wear.mean import _averaging
+    from railwear.wear.averaging import _averaging
 
     with pytest.raises(ParameterError, match="tangential"):
         _averaging(None, tangential="magic")           # mean_wear_power's keywords, before any integration

@@ -4,7 +4,7 @@ run of the wheelset, and the wear laws that turn it into a wear depth rate.
 Modules: :mod:`~railwear.wear.power` (power density, strip power, the
 conserving mapping onto the wheel profile's arc length; its kernel is
 ``railwear.kernels.wear``), :mod:`~railwear.wear.mean` (:func:`mean_wear_power`,
-:class:`Averaging`, :class:`WearPower`), :mod:`~railwear.wear.collective_mean`
+:class:`WearPower`), :mod:`~railwear.wear.averaging` (:class:`Averaging`: the settings of a time mean), :mod:`~railwear.wear.collective_mean`
 (:func:`mean_wear_powers`: the means of several running conditions in one batched run),
 :mod:`~railwear.wear.sampling` (the samples' times, the chunked runs of
 an engine and the batched patch solves), :mod:`~railwear.wear.chunks` (the running mean of one
@@ -18,8 +18,9 @@ power in W/m, wear depth rates in m/s.
 from .cellwise import cell_fields, cell_wear_rate, strip_wear_rate, wear_rate_on_profile
 from .collective_mean import mean_wear_powers
 from .laws import LAWS, STEEL_DENSITY, ArchardKTH, EnergyLaw, USFDTGamma, WearLaw, kernel_law, make_law
-from .mean import (ATTRACTORS, BOGIE_ENSEMBLE_REGION, ENGINE_RTOL, ENSEMBLE_REGION, FLANGE_ANGLE, FLANGE_SHARE,
-                   MOTION_CODES, WHEELS, Averaging, WearPower, attractor_of, ensemble_states, mean_wear_power)
+from .averaging import ENGINE_RTOL, Averaging
+from .mean import (ATTRACTORS, BOGIE_ENSEMBLE_REGION, ENSEMBLE_REGION, FLANGE_ANGLE, FLANGE_SHARE,
+                   MOTION_CODES, WHEELS, WearPower, attractor_of, ensemble_states, mean_wear_power)
 from .rail import RailWear, rail_passage_sums, rail_wear_per_passage
 from .power import (
     accumulate_on_profile,

@@ -35,7 +35,8 @@ from ..errors import ConvergenceError, ParameterError
 from ..wheelset import WheelsetModel, check_speed
 from .ensemble import _check_ensemble
 from .laws import EnergyLaw, WearLaw
-from .mean import ENGINE_RTOL, _averaging, _initial_states
+from .averaging import ENGINE_RTOL, _averaging
+from .mean import _initial_states
 from .chunks import _Member, run_chunks
 from .sampling import _patch_power, _stepper
 
