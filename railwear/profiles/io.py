@@ -25,7 +25,8 @@ from . import fieldformats as ff
 from .checks import check_shape, set_flange_back
 from .measures import FLANGE_BACK_Y
 from .repair import repair_points
-from .profile import KINDS, Profile, apply_smoothing, sampled_profile, units_factor, validate_points
+from .points import KINDS, units_factor, validate_points
+from .profile import Profile, apply_smoothing, sampled_profile
 
 __all__ = ["load", "save", "filter_lambda", "FORMATS"]
 

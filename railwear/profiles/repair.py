@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import ProfileError
 from .checks import shape_problem
-from .profile import first_crossing, first_fold
+from .points import first_crossing, first_fold
 
 __all__ = ["RepairReport", "repair_points", "MIN_DIST", "GAP"]
 

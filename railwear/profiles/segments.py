@@ -42,7 +42,8 @@ import numpy as np
 from ..errors import ProfileError
 from .checks import check_shape, set_flange_back
 from .curves import Arc, Line, Millimetres, Piecewise
-from .profile import KINDS, Profile, _check_curve, profile_from_curve, units_factor, validate_points
+from .points import KINDS, _check_curve, units_factor, validate_points
+from .profile import Profile, profile_from_curve
 
 __all__ = ["from_segments"]
 
