@@ -145,7 +145,7 @@ def test_the_uniqueness_check_warns_when_the_means_part(monkeypatch):
     """Two attractors (means a factor 100 apart, as tread hunting and centred running on a
     worn profile at 150-180 m/s) give a RailwearWarning and ok = 0 in the record."""
     from railwear.evolution import WearOperator
-    from railwear.evolution import operators as ops
+    from railwear.evolution import wear_operator as ops
     from railwear.geometry import TrackSetup
     from railwear.profiles import s1002, uic60
     from railwear.wear import EnergyLaw, WearPower
