@@ -30,13 +30,12 @@ import numpy as np
 from .._warp import get_device, launch_parts, run_parts, warp
 from ..errors import ConvergenceError, ParameterError
 from ..track import TrackInput
-from .batch_inputs import check_batch, check_curves, check_step_options, starting_steps, with_tracks
+from .batch_inputs import check_inputs, check_step_options, starting_steps
 from .irregular import check_track_range, check_x0, track_state, track_table
 from .model import SimulationResult
 from .params import Curve, check_time_span
 
-__all__ = ["BatchEngine", "BatchSimulationResult", "batch_engine", "check_batch", "check_curves", "is_batch",
-           "simulate_batch", "with_tracks"]
+__all__ = ["BatchEngine", "BatchSimulationResult", "batch_engine", "is_batch", "simulate_batch"]
 
 STATUS = {0: "finished", 1: "left the geometry table (derailment or flange climb)",
           2: "step size below the minimum", 3: "too many steps", 4: "a wheel without contact",
@@ -291,13 +290,12 @@ class BatchEngine:
     # ------------------------------------------------------------------
     def derivatives(self, states, V, curve=None, track=None, x=0.0) -> np.ndarray:
         """d/dt (y, psi, ydot, psidot, W_drive, W_diss) at states (n, 4), speeds () or (n,): (n, 6),
-        in the curves ``curve`` (None, a Curve or one per row; see :func:`check_curves`), on the
+        in the curves ``curve`` (None, a Curve or one per row; see
+        :func:`~railwear.wheelset.batch_inputs.check_curves`), on the
         tracks ``track`` (None, a TrackInput or one per row) at the positions ``x`` () or (n,) [m].
 
         One kernel launch (the model's ``rhs`` for every row, plus P_drive and P_diss)."""
-        V, q = check_batch(V, states)
-        V, q, cv = check_curves(curve, V, q)
-        V, q, cv, tracks, index = with_tracks(track, V, q, cv)
+        V, q, cv, tracks, index = check_inputs(V, states, curve, track)
         x = check_x0(x, V.size)
         if tracks is not None:
             check_track_range(tracks, index, np.zeros_like(V), x, 0.0, 0.0)
@@ -325,9 +323,7 @@ class BatchEngine:
         ``angle``, ``radius``, ``a``, ``b`` (m, 2, K), ``creep_force`` (m, 2, K, 3),
         ``roll``, ``P_diss``, ``P_drive``, ``Q_y``, ``Q_psi`` (m,); zero where a contact
         is not loaded (as :meth:`WheelsetModel.contact_state`)."""
-        V, q = check_batch(V, states)
-        V, q, cv = check_curves(curve, V, q)
-        V, q, cv, tracks, index = with_tracks(track, V, q, cv)
+        V, q, cv, tracks, index = check_inputs(V, states, curve, track)
         x = check_x0(x, V.size)
         if tracks is not None:
             check_track_range(tracks, index, np.zeros_like(V), x, 0.0, 0.0)
@@ -390,9 +386,7 @@ class BatchEngine:
         left where the position relative to the displaced rails (y - y_t, psi - y_t') leaves it.
         """
         wp, kd = self._wp, self._kd
-        V, q0 = check_batch(V, initial_state)
-        V, q0, cv = check_curves(curve, V, q0)
-        V, q0, cv, tracks, index = with_tracks(track, V, q0, cv)
+        V, q0, cv, tracks, index = check_inputs(V, initial_state, curve, track)
         n = V.size
         t0, t1, t_eval = check_time_span(t_span, t_eval, dt_out)
         x0 = check_x0(x0, n)

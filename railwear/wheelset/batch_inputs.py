@@ -10,7 +10,7 @@ from ..track import TrackInput
 from .irregular import check_tracks
 from .params import GRAVITY, SPEED_RANGE, Curve, check_curve, check_time_span
 
-__all__ = ["check_batch", "check_step_options", "starting_steps", "check_curves", "with_tracks"]
+__all__ = ["check_batch", "check_step_options", "starting_steps", "check_curves", "with_tracks", "check_inputs"]
 
 
 def check_batch(V, initial_state, *, n_state=4, names="y, psi, ydot, psidot"):
@@ -134,3 +134,12 @@ def with_tracks(track, V, q, cv):
             cv = None if cv is None else np.repeat(cv, m, axis=0)
     tracks, index = check_tracks(track, V.size)
     return V, q, cv, tracks, index
+
+
+def check_inputs(V, states, curve=None, track=None, *, n_state=4, names="y, psi, ydot, psidot"):
+    """(V (n,), states (n, n_state), cv, tracks, index) of a batch: its speeds and states
+    (:func:`check_batch`), then its curves (:func:`check_curves`), then its tracks
+    (:func:`with_tracks`), each repeating a single speed and state over the others' batch."""
+    V, q = check_batch(V, states, n_state=n_state, names=names)
+    V, q, cv = check_curves(curve, V, q)
+    return with_tracks(track, V, q, cv)

@@ -24,7 +24,7 @@ from .._warp import warp
 from ..errors import ConvergenceError, ParameterError
 from ..track import TrackInput
 from .batch import STATUS, BatchArrays, BatchEngine
-from .batch_inputs import check_batch, check_curves, check_step_options, starting_steps, with_tracks
+from .batch_inputs import check_batch, check_inputs, check_step_options, starting_steps
 from .bogie import _ATOL1, CONTACT_FIELDS, N_BOGIE_STATE, BogieSimulationResult, wheelset_positions
 from .irregular import check_track_range, check_x0, track_state, track_table
 from .params import Curve, check_time_span
@@ -70,10 +70,14 @@ class BogieBatchResult(BatchArrays):
                                      nfev=int(self.nfev[i]), **{f: getattr(self, f)[i] for f in CONTACT_FIELDS})
 
 
+#: The bogie's state for :func:`~railwear.wheelset.batch_inputs.check_batch` and its messages.
+_BOGIE_STATES = {"n_state": N_BOGIE_STATE, "names": "bogie states"}
+
+
 def check_bogie_batch(V, initial_state):
     """(V (n,), states (n, 12)) from a speed () or (n,) [m/s] and bogie states (12,) or (n, 12):
-    :func:`railwear.wheelset.batch.check_batch` for the bogie's state."""
-    return check_batch(V, initial_state, n_state=N_BOGIE_STATE, names="bogie states")
+    :func:`railwear.wheelset.batch_inputs.check_batch` for the bogie's state."""
+    return check_batch(V, initial_state, **_BOGIE_STATES)
 
 
 def bogie_batch_engine(bogie) -> "BogieBatchEngine":
@@ -126,9 +130,7 @@ class BogieBatchEngine:
         """d/dt of (12 bogie states, W_drive, W_diss) at states (n, 12), speeds () or (n,): (n, 14), one launch,
         in the curves ``curve``, on the tracks ``track`` (None, a TrackInput or one per bogie) with the
         bogie at x () or (n,) [m] (its trailing wheelset there, the leading one 2 b ahead)."""
-        V, q = check_bogie_batch(V, states)
-        V, q, cv = check_curves(curve, V, q)
-        V, q, cv, tracks, index = with_tracks(track, V, q, cv)
+        V, q, cv, tracks, index = check_inputs(V, states, curve, track, **_BOGIE_STATES)
         x = check_x0(x, V.size)
         if tracks is not None:
             for xw in wheelset_positions(x, self.params.b).T:
@@ -168,9 +170,7 @@ class BogieBatchEngine:
         stops (later outputs NaN); with ``raise_on_failure`` that raises ConvergenceError.
         """
         wp, kd = self._wp, self._kd
-        V, q0 = check_bogie_batch(V, initial_state)
-        V, q0, cv = check_curves(curve, V, q0)
-        V, q0, cv, tracks, index = with_tracks(track, V, q0, cv)
+        V, q0, cv, tracks, index = check_inputs(V, initial_state, curve, track, **_BOGIE_STATES)
         n = V.size
         t0, t1, t_eval = check_time_span(t_span, t_eval, dt_out)
         x0 = check_x0(x0, n)
