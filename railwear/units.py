@@ -22,12 +22,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import numbers
 import re
 from dataclasses import dataclass
 
 from .errors import ParameterError
 
 __all__ = ["UNITS", "Quantity", "quantity", "quantity_of", "field_default", "dimension_of", "factor", "to_unit",
+           "positive",
            "within", "interval_text", "parse_quantity", "dimension_name"]
 
 #: Unit tables: dimension -> {unit: factor to the SI unit}.
@@ -205,6 +207,15 @@ class Quantity:
     def interval(self) -> str:
         """:attr:`bounds` in words (see :func:`interval_text`)."""
         return interval_text(self.bounds, self.nonneg)
+
+
+def positive(name: str, value, unit: str = "") -> float:
+    """``value`` as a float where it is a real number (numpy's included), finite and > 0; else a
+    :class:`~railwear.ParameterError` naming ``name`` and ``unit``. A string, None or a bool is no
+    such number."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (math.isfinite(value) and value > 0):
+        raise ParameterError(f"{name} must be a finite number > 0{f' [{unit}]' if unit else ''}, got {value!r}")
+    return float(value)
 
 
 def within(x, bounds, nonneg=False) -> bool:

@@ -8,11 +8,11 @@ three constants cannot disagree.
 
 from __future__ import annotations
 
-import math
 import numbers
 from dataclasses import dataclass
 
 from ..errors import ParameterError
+from ..units import positive
 
 __all__ = ["Material", "STEEL", "elastic_constants"]
 
@@ -38,8 +38,7 @@ class Material:
     nu: float
 
     def __post_init__(self):
-        if not (isinstance(self.E, numbers.Real) and math.isfinite(self.E) and self.E > 0):
-            raise ParameterError(f"Young's modulus E must be a finite number > 0 [Pa] (got {self.E!r})")
+        positive("Young's modulus E", self.E, "Pa")
         if not (isinstance(self.nu, numbers.Real) and 0.0 <= self.nu < 0.5):
             raise ParameterError(f"Poisson's ratio nu must lie in [0, 0.5) (got {self.nu!r})")
 

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
-from ..units import quantity
+from ..units import positive, quantity
 from .spectra import COMPONENTS, SPECTRA, spectrum_components, spectrum_psd
 
 __all__ = ["Irregularities", "TrackInput", "ERRI_CONTACT_BASE"]
@@ -53,16 +53,6 @@ ERRI_CONTACT_BASE = 1.5
 _PERIODS_MIN = 16          # the FFT period holds at least this many of the longest wavelengths
 _NFFT_MAX = 2 ** 27        # largest FFT grid accepted (1 GiB per float64 component)
 _AMPLITUDES = ("gaussian", "fixed")
-
-
-def _check_positive(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -99,8 +89,8 @@ class Irregularities:
     def __post_init__(self):
         if self.spectrum not in SPECTRA:
             raise ParameterError(f"unknown irregularity spectrum {self.spectrum!r}; choose one of {sorted(SPECTRA)}")
-        lo = _check_positive("wavelength_min [m]", self.wavelength_min)
-        hi = _check_positive("wavelength_max [m]", self.wavelength_max)
+        lo = positive("wavelength_min [m]", self.wavelength_min)
+        hi = positive("wavelength_max [m]", self.wavelength_max)
         if not lo < hi:
             raise ParameterError(f"wavelength_min ({lo} m) must be smaller than wavelength_max ({hi} m)")
         object.__setattr__(self, "wavelength_min", lo)
@@ -191,8 +181,8 @@ class Irregularities:
         -------
         TrackInput
         """
-        length = _check_positive("length [m]", length)
-        dx = _check_positive("dx [m]", dx)
+        length = positive("length [m]", length)
+        dx = positive("dx [m]", dx)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
             raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
         if amplitudes not in _AMPLITUDES:
@@ -221,8 +211,8 @@ class Irregularities:
         Σ p_k is the band integral of the PSD; the variance of a track over
         one FFT period is Σ (a_k² + b_k²)/2, of mean Σ p_k.
         """
-        length = _check_positive("length [m]", length)
-        dx = _check_positive("dx [m]", dx)
+        length = positive("length [m]", length)
+        dx = positive("dx [m]", dx)
         _, n_fft = self._grid(length, dx)
         p = self._cell_powers(n_fft, dx, (component,))[component]
         k = np.arange(1, n_fft // 2)
@@ -324,7 +314,7 @@ class TrackInput:
         x = np.asarray(self.x, dtype=np.float64)
         if x.ndim != 1 or x.size < 2:
             raise ParameterError(f"TrackInput.x must be a 1-d grid of at least 2 distances [m], got shape {x.shape}")
-        dx = _check_positive("TrackInput.dx [m]", self.dx)
+        dx = positive("TrackInput.dx [m]", self.dx)
         if not np.all(np.isfinite(x)) or abs(x[0]) > 1e-9 * dx or \
                 np.max(np.abs(x - dx * np.arange(x.size))) > 1e-6 * dx:
             raise ParameterError("TrackInput.x must be the uniform grid x_j = j dx starting at 0 m")
@@ -348,7 +338,7 @@ class TrackInput:
         irregularities; signs as the attributes). At least one component; all of one length
         (>= 4 samples, for the cubic interpolation). Raises :class:`ParameterError` naming
         the argument for a wrong shape, a non-finite sample or a bad ``dx``."""
-        dx = _check_positive("dx [m]", dx)
+        dx = positive("dx [m]", dx)
         comps = dict(alignment=alignment, cross_level=cross_level, gauge=gauge, vertical=vertical)
         given = {}
         for name, v in comps.items():
@@ -396,7 +386,7 @@ class TrackInput:
         ``base`` is the lateral distance [m] between the rails' contact points
         (default 1.5 m, ERRI B176's 2b); positive lowers the right rail.
         """
-        base = _check_positive("base [m]", base)
+        base = positive("base [m]", base)
         return self._component("cross_level") / base
 
     def at(self, x, component: str | None = None, *, derivative: int = 0):

@@ -62,24 +62,16 @@ Sources of the defaults
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ParameterError
-from ..units import quantity
+from ..units import positive, quantity
 
 __all__ = ["WearLaw", "EnergyLaw", "ArchardKTH", "USFDTGamma", "make_law", "LAWS", "STEEL_DENSITY", "kernel_law"]
 
 STEEL_DENSITY = 7800.0  # kg/m^3
-
-
-def _positive(name, value):
-    value = float(value)
-    if not math.isfinite(value) or value <= 0.0:
-        raise ParameterError(f"{name} must be a positive finite number, got {value!r}")
-    return value
 
 
 class WearLaw:
@@ -131,8 +123,8 @@ class EnergyLaw(WearLaw):
     linear = True
 
     def __post_init__(self):
-        _positive("beta [kg/J]", self.beta)
-        _positive("density [kg/m^3]", self.density)
+        positive("beta [kg/J]", self.beta)
+        positive("density [kg/m^3]", self.density)
 
     @property
     def volume_coefficient(self) -> float:
@@ -197,7 +189,7 @@ class ArchardKTH(WearLaw):
     def __post_init__(self):
         for n in ("k1", "k2", "k3", "k4", "hardness", "mu", "pressure", "patch_length", "v_12", "v_23",
                   "density"):
-            _positive(n, getattr(self, n))
+            positive(n, getattr(self, n))
         if self.v_23 <= self.v_12:
             raise ParameterError("v_23 must be larger than v_12 (region bounds of the KTH map)")
 
@@ -256,8 +248,8 @@ class USFDTGamma(WearLaw):
     name = "usfd"
 
     def __post_init__(self):
-        _positive("patch_length", self.patch_length)
-        _positive("density", self.density)
+        positive("patch_length", self.patch_length)
+        positive("density", self.density)
         if len(self.slopes) != len(self.breaks) + 1 or len(self.offsets) != len(self.slopes):
             raise ParameterError("USFD law needs len(slopes) == len(offsets) == len(breaks) + 1")
         if list(self.breaks) != sorted(self.breaks):

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..._warp import get_device, is_cuda
 from ...errors import ContactError, ConvergenceError, ParameterError
+from ...units import positive
 from ..hertz import hertz_gap, hertz_pressure
 from ..patch import Patch, PatchSolution
 from .backends import DeviceBackend, HostBackend
@@ -155,9 +156,8 @@ def _pressure(patch_or_geometry, normal, G, nu, normal_tol, device):
 
 def _check_solver_options(*, tol, normal_tol, max_iter, gmres_m):
     """The iteration controls of :func:`solve_exact`: tolerances finite and > 0, counts integers >= 1."""
-    for name, v in (("tol", tol), ("normal_tol", normal_tol)):
-        if not (isinstance(v, (int, float, np.floating, np.integer)) and np.isfinite(v) and v > 0):
-            raise ParameterError(f"{name} must be a finite number > 0 (got {v!r})")
+    positive("tol", tol)
+    positive("normal_tol", normal_tol)
     for name, v in (("max_iter", max_iter), ("gmres_m", gmres_m)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ParameterError(f"{name} must be an integer >= 1 (got {v!r})")
