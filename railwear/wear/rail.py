@@ -33,11 +33,11 @@ import numpy as np
 
 from ..errors import ConvergenceError, ParameterError
 from ..wheelset import WheelsetModel, check_speed
+from .averaging import ENGINE_RTOL, _averaging
+from .chunks import _Member, run_chunks
 from .ensemble import _check_ensemble
 from .laws import EnergyLaw, WearLaw
-from .averaging import ENGINE_RTOL, _averaging
 from .mean import _initial_states
-from .chunks import _Member, run_chunks
 from .sampling import _patch_power, _stepper
 
 __all__ = ["RailWear", "rail_wear_per_passage", "rail_passage_sums"]
