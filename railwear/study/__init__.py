@@ -2,7 +2,7 @@
 
 * :mod:`.settings` -- the study's own settings (the keys no stage owns).
 * :mod:`.config` -- a study file (TOML) validated into a :class:`StudyConfig`;
-  its schema is built from the stage dataclasses' fields.
+  its schema is built from the stage dataclasses' fields; :mod:`.keys` checks one key's value.
 * :mod:`.results` -- the self-describing HDF5 result file (the history of the
   worn profile, every operator evaluation, the uniqueness checks, the run's
   messages) and the package's file-writing helpers; :mod:`.reading` reads it

@@ -39,12 +39,13 @@ from ..evolution import LoadCase, balanced_superelevation
 from ..track import Irregularities
 from ..wheelset import Curve
 from . import settings as st
-from .config import _err, _number, _spec, _to_si, _toml_value, _validate_value
+from .keys import check_value, key_error, number_of, spec_of, to_si
+from .tomlio import _toml_value
 
 __all__ = ["CASE_SCHEMA", "CASE_UNITS", "check_cases", "cases_to_toml", "build_cases", "case_si"]
 
 #: {key: Spec} of a ``[[case]]`` table, from :class:`railwear.study.settings.CaseSettings`
-CASE_SCHEMA = {f.name: _spec(st.CaseSettings, f.name, kind="float" if f.name in ("speed", "mu") else None)
+CASE_SCHEMA = {f.name: spec_of(st.CaseSettings, f.name, kind="float" if f.name in ("speed", "mu") else None)
                for f in dataclasses.fields(st.CaseSettings)}
 #: the most cases of one collective (each is a mean-power run per operator evaluation)
 MAX_CASES = 256
@@ -53,10 +54,10 @@ MAX_CASES = 256
 def _check_one(i, table, values) -> dict:
     where = f"case[{i}]"
     if not isinstance(table, dict):
-        raise _err(where, f"expected a table ([[case]]), got {table!r}")
+        raise key_error(where, f"expected a table ([[case]]), got {table!r}")
     unknown = sorted(set(table) - set(CASE_SCHEMA))
     if unknown:
-        raise _err(f"{where}.{unknown[0]}", f"unknown key; known keys of [[case]]: {sorted(CASE_SCHEMA)}")
+        raise key_error(f"{where}.{unknown[0]}", f"unknown key; known keys of [[case]]: {sorted(CASE_SCHEMA)}")
     out = {}
     for k, spec in CASE_SCHEMA.items():
         key = f"{where}.{k}"
@@ -65,7 +66,7 @@ def _check_one(i, table, values) -> dict:
             if v == "":
                 v = f"case {i}"
             if not isinstance(v, str) or not v.strip():
-                raise _err(key, f"expected a non-empty string, got {v!r}")
+                raise key_error(key, f"expected a non-empty string, got {v!r}")
             out[k] = v
         elif k == "radius":
             if isinstance(v, str) and v.strip().lower() in ("inf", "infinity", "tangent"):
@@ -73,11 +74,11 @@ def _check_one(i, table, values) -> dict:
             elif isinstance(v, float) and math.isinf(v) and v > 0:
                 out[k] = "inf"
             else:
-                out[k] = _number(key, v, spec)
+                out[k] = number_of(key, v, spec)
         elif k == "superelevation" and isinstance(v, str) and v.strip().lower() == "balanced":
             out[k] = "balanced"
         else:
-            out[k] = _validate_value(key, v, spec, None)
+            out[k] = check_value(key, v, spec, None)
     if out["speed"] is None:
         out["speed"] = values["study"]["speed"]  # km/h, the study's unit
     _case_objects(out, where, values)  # the curve and the irregularities must build
@@ -89,17 +90,17 @@ def check_cases(raw, values) -> list:
     unit; ``values``: the validated sections (``study.speed`` is the default speed, ``vehicle.mu``
     the default friction). Raises :class:`railwear.ConfigError` naming ``case[i].<key>``."""
     if isinstance(raw, dict):
-        raise _err("case", "expected an array of tables ([[case]], one per running condition), got one table "
+        raise key_error("case", "expected an array of tables ([[case]], one per running condition), got one table "
                            "([case]); write [[case]]")
     if not isinstance(raw, (list, tuple)) or not raw:
-        raise _err("case", f"expected an array of at least one table ([[case]]), got {raw!r}")
+        raise key_error("case", f"expected an array of at least one table ([[case]]), got {raw!r}")
     if len(raw) > MAX_CASES:
-        raise _err("case", f"{len(raw)} cases exceed {MAX_CASES} (each runs the wheelset at every evaluation)")
+        raise key_error("case", f"{len(raw)} cases exceed {MAX_CASES} (each runs the wheelset at every evaluation)")
     cases = [_check_one(i, t, values) for i, t in enumerate(raw)]
     names = [c["name"] for c in cases]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise _err(f"case[{names.index(dup[0], names.index(dup[0]) + 1)}].name", f"{dup[0]!r} names two cases; "
+        raise key_error(f"case[{names.index(dup[0], names.index(dup[0]) + 1)}].name", f"{dup[0]!r} names two cases; "
                    "give each case its own name")
     return cases
 
@@ -112,7 +113,7 @@ def case_si(case, key):
         return math.inf
     if key == "superelevation" and v == "balanced":
         return v
-    return _to_si(v, CASE_SCHEMA[key])
+    return to_si(v, CASE_SCHEMA[key])
 
 
 def _case_objects(case, where, values=None):
@@ -131,7 +132,7 @@ def _case_objects(case, where, values=None):
         msg = str(exc)
         if "superelevation" in msg:
             key = "superelevation"
-        raise _err(f"{where}.{key}", msg) from exc
+        raise key_error(f"{where}.{key}", msg) from exc
     return curve, irr, V
 
 

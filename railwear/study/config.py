@@ -74,14 +74,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError, ParameterError, RailwearError
+from ..errors import ConfigError, RailwearError
 from ..evolution import SyntheticOperator
 from ..geometry import TrackSetup
-from ..units import UNITS, factor, field_default, parse_quantity, quantity_of, to_unit, within
 from ..wear import ArchardKTH, Averaging, EnergyLaw
 from ..wheelset import BogieParams, WheelsetParams
 from . import settings as st
-from .tomlio import _toml_value, to_toml  # noqa: F401  (to_toml is part of this module's API; cases.py writes its values)
+from .keys import Spec, check_value, key_error, number_of, section_of, spec_of, to_si
+from .tomlio import to_toml
 
 try:  # Python 3.11+
     import tomllib
@@ -92,77 +92,6 @@ __all__ = ["StudyConfig", "Spec", "SCHEMA", "RENAMED", "OPTIONAL_SECTIONS", "def
            "to_toml", "config_unit", "averaging_of", "bogie_params"]
 
 
-@dataclass(frozen=True)
-class Spec:
-    """One key of the config schema.
-
-    Attributes
-    ----------
-    default : the default, in the key's config unit (None: not written; the callee's default).
-    kind : "float", "int", "str", "bool", "list", "table", "choice", "inclination" or "path".
-    unit : the key's config unit (plain numbers are in it); None for non-numbers.
-    dim : dimension of ``unit`` (a key of :data:`railwear.units.UNITS`), None: no unit strings.
-    positive, nonneg, choices : checks of the value.
-    bounds : (low, high) open interval of the value in SI units (its lower end 0 included
-        where ``nonneg``), or None; for an integer key the integers inside it.
-    doc : one line: what the key is.
-    source : the dataclass field the key configures (``"TrackSetup.gauge"``).
-    given_only : only keys a config gives enter it (``[vehicle]``: the rest keep the
-        dataclass's defaults).
-    """
-
-    default: object
-    kind: str
-    unit: str | None = None
-    dim: str | None = None
-    positive: bool = False
-    nonneg: bool = False
-    choices: tuple = ()
-    bounds: tuple | None = None
-    doc: str = ""
-    source: str = ""
-    given_only: bool = False
-
-
-_MISSING = dataclasses.MISSING
-
-
-def _spec(owner, name, *, default=_MISSING, kind=None, given_only=False) -> Spec:
-    """The :class:`Spec` of ``owner``'s field ``name``: unit, bounds and description from the
-    field's metadata; the default from the field (``default``: the study's own, SI)."""
-    f = {g.name: g for g in dataclasses.fields(owner)}[name]
-    q = quantity_of(f)
-    value = field_default(f) if default is _MISSING else copy.deepcopy(default)
-    if kind is None:
-        if q.choices:
-            kind = "choice"
-        elif isinstance(value, bool) or f.type in ("bool", bool):
-            kind = "bool"
-        elif isinstance(value, int) and q.unit in ("", None):
-            kind = "int"
-        elif isinstance(value, (int, float)):
-            kind = "float"
-        elif isinstance(value, (list, tuple)):
-            kind = "list"
-            value = list(value)
-        elif isinstance(value, dict):
-            kind = "table"
-        else:
-            kind = "str"
-    unit = q.config_unit if kind in ("float", "int") else None
-    if kind == "float" and value is not None and unit and factor(unit) != 1.0:
-        value = to_unit(value, unit)
-    return Spec(default=value, kind=kind, unit=unit or None, dim=q.dim if kind == "float" else None,
-                positive=q.positive, nonneg=q.nonneg, choices=tuple(q.choices),
-                bounds=q.bounds if kind in ("float", "int") else None, doc=q.doc,
-                source=f"{owner.__name__}.{name}", given_only=given_only)
-
-
-def _section(owner, names=None, **defaults) -> dict:
-    names = names or [f.name for f in dataclasses.fields(owner)]
-    return {n: _spec(owner, n, **({"default": defaults[n]} if n in defaults else {})) for n in names}
-
-
 #: ``[contact]`` keys that are :class:`railwear.wear.Averaging` fields (``solver``: the deprecated
 #: name of ``tangential``, accepted with a RailwearWarning)
 _PATCH_KEYS = ("normal", "tangential", "solver", "bound", "nx", "ny")
@@ -171,40 +100,40 @@ _PATCH_KEYS = ("normal", "tangential", "solver", "bound", "nx", "ny")
 def _build_schema() -> dict:
     avg = st.STUDY_AVERAGING
     return {
-        "study": _section(st.StudySettings),
-        "wheel": _section(st.WheelSettings),
-        "rail": _section(st.RailSettings),
+        "study": section_of(st.StudySettings),
+        "wheel": section_of(st.WheelSettings),
+        "rail": section_of(st.RailSettings),
         "track": {
-            "gauge": _spec(TrackSetup, "gauge"),
-            "gauge_depth": _spec(TrackSetup, "gauge_depth"),
-            "rail_inclination": _spec(TrackSetup, "rail_inclination", kind="inclination"),
-            "flange_back_spacing": _spec(TrackSetup, "flange_back_spacing"),
-            "r0": _spec(TrackSetup, "r0"),
+            "gauge": spec_of(TrackSetup, "gauge"),
+            "gauge_depth": spec_of(TrackSetup, "gauge_depth"),
+            "rail_inclination": spec_of(TrackSetup, "rail_inclination", kind="inclination"),
+            "flange_back_spacing": spec_of(TrackSetup, "flange_back_spacing"),
+            "r0": spec_of(TrackSetup, "r0"),
         },
-        "vehicle": {"model": _spec(st.VehicleSettings, "model", given_only=True),
-                    **{f.name: _spec(WheelsetParams, f.name, given_only=True)
+        "vehicle": {"model": spec_of(st.VehicleSettings, "model", given_only=True),
+                    **{f.name: spec_of(WheelsetParams, f.name, given_only=True)
                        for f in dataclasses.fields(WheelsetParams)}},
-        "bogie": {f.name: _spec(BogieParams, f.name, given_only=True) for f in dataclasses.fields(BogieParams)},
-        "contact": {"law": _spec(st.ContactSettings, "law"), **_section(Averaging, _PATCH_KEYS)},
-        "geometry": _section(st.GeometrySettings),
+        "bogie": {f.name: spec_of(BogieParams, f.name, given_only=True) for f in dataclasses.fields(BogieParams)},
+        "contact": {"law": spec_of(st.ContactSettings, "law"), **section_of(Averaging, _PATCH_KEYS)},
+        "geometry": section_of(st.GeometrySettings),
         "dynamics": {
-            "initial_state": _spec(Averaging, "initial_state", default=avg["initial_state"], kind="list"),
-            **{k: _spec(Averaging, k, default=avg[k]) for k in ("averaging", "tol", "t_transient", "t_chunk", "dt_sample",
+            "initial_state": spec_of(Averaging, "initial_state", default=avg["initial_state"], kind="list"),
+            **{k: spec_of(Averaging, k, default=avg[k]) for k in ("averaging", "tol", "t_transient", "t_chunk", "dt_sample",
                                                                "t_max")},
-            "engine": _spec(Averaging, "engine"),
-            "ensemble": _spec(Averaging, "ensemble", default=avg["ensemble"], kind="int"),
-            "seed": _spec(Averaging, "seed"),
+            "engine": spec_of(Averaging, "engine"),
+            "ensemble": spec_of(Averaging, "ensemble", default=avg["ensemble"], kind="int"),
+            "seed": spec_of(Averaging, "seed"),
         },
         "wear": {
-            "law": _spec(st.WearSettings, "law"),
-            "cellwise": _spec(st.WearSettings, "cellwise"),
-            "beta": _spec(EnergyLaw, "beta"),
-            "density": _spec(EnergyLaw, "density"),
-            **_section(ArchardKTH, ["k1", "k2", "k3", "k4", "hardness", "pressure", "patch_length"]),
+            "law": spec_of(st.WearSettings, "law"),
+            "cellwise": spec_of(st.WearSettings, "cellwise"),
+            "beta": spec_of(EnergyLaw, "beta"),
+            "density": spec_of(EnergyLaw, "density"),
+            **section_of(ArchardKTH, ["k1", "k2", "k3", "k4", "hardness", "pressure", "patch_length"]),
         },
-        "integrator": _section(st.IntegratorSettings),
-        "operator": _section(st.OperatorSettings),
-        "output": _section(st.OutputSettings),
+        "integrator": section_of(st.IntegratorSettings),
+        "operator": section_of(st.OperatorSettings),
+        "output": section_of(st.OutputSettings),
     }
 
 
@@ -237,97 +166,6 @@ def default_config() -> dict:
     return out
 
 
-def _err(key, msg):
-    return ConfigError(f"{key}: {msg}")
-
-
-def _number(key, value, spec):
-    """Return the value in the key's unit (float), converting "<x> <unit>" strings
-    (:func:`railwear.units.parse_quantity`: ``"100 mph"``, ``"16 t"``, ``"0.5 inch"``)."""
-    if isinstance(value, bool):
-        raise _err(key, f"expected a number, got the boolean {value!r}")
-    if isinstance(value, (int, float)):
-        x = float(value)
-    elif isinstance(value, str):  # "<number> <unit>", any unit of the key's dimension (pint)
-        try:
-            x = parse_quantity(value, spec.unit)
-        except ParameterError as exc:
-            raise _err(key, str(exc)) from None
-    else:
-        raise _err(key, f"expected a number, got {type(value).__name__} {value!r}")
-    if not math.isfinite(x):
-        raise _err(key, f"must be finite, got {value!r}")
-    if spec.positive and not x > 0:
-        raise _err(key, f"must be positive, got {value!r}")
-    if spec.nonneg and x < 0:
-        raise _err(key, f"must not be negative, got {value!r}")
-    if spec.bounds is not None and not within(_to_si(x, spec), spec.bounds, spec.nonneg):
-        lo, hi = spec.bounds
-
-        def show(bound, inf):
-            return inf if bound is None else f"{(to_unit(bound, spec.unit) if spec.unit else bound):g}"
-
-        unit = f" {spec.unit}" if spec.unit else ""
-        left = "[" if spec.nonneg and lo == 0 else "("
-        raise _err(key, f"must lie in {left}{show(lo, '-inf')}, {show(hi, 'inf')}){unit}, got {value!r}")
-    return x
-
-
-def _validate_value(key, value, spec, base_dir):
-    if value is None:
-        if spec.default is None:  # None: the callee's default
-            return None
-        raise _err(key, "must be given")
-    k = spec.kind
-    if k == "float":
-        return _number(key, value, spec)
-    if k == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-            else:
-                raise _err(key, f"expected an integer, got {value!r}")
-        if spec.positive and value <= 0:
-            raise _err(key, f"must be a positive integer, got {value}")
-        if spec.bounds is not None and not within(value, spec.bounds, spec.nonneg):
-            lo, hi = spec.bounds
-            first = 0 if (spec.nonneg and lo == 0) else math.floor(lo) + 1   # within(): [0, hi) or (lo, hi)
-            raise _err(key, f"must be an integer in [{first}, {math.ceil(hi) - 1}], got {value}")
-        return int(value)
-    if k == "str":
-        if not isinstance(value, str) or not value:
-            raise _err(key, f"expected a non-empty string, got {value!r}")
-        return value
-    if k == "bool":
-        if not isinstance(value, bool):
-            raise _err(key, f"expected true or false, got {value!r}")
-        return value
-    if k == "choice":
-        if value not in spec.choices:
-            raise _err(key, f"must be one of {list(spec.choices)}, got {value!r}")
-        return value
-    if k == "inclination":
-        return st.parse_inclination(key, value)
-    if k == "table":
-        if not isinstance(value, dict):
-            raise _err(key, f"expected a table, got {value!r}")
-        return dict(value)
-    if k == "list":
-        if not isinstance(value, (list, tuple)) or len(value) != 4:
-            raise _err(key, f"expected a list of 4 numbers [y m, psi rad, ydot m/s, psidot rad/s], got {value!r}")
-        out = []
-        for i, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise _err(f"{key}[{i}]", f"expected a finite number, got {v!r}")
-            out.append(float(v))
-        return out
-    if k == "path":
-        if not isinstance(value, str) or not value:
-            raise _err(key, f"expected a standard profile name or a file path, got {value!r}")
-        return value
-    raise AssertionError(k)  # pragma: no cover
-
-
 def _check_profile(key, value, builtins, base_dir):
     if value.lower() in builtins:
         return value.lower()
@@ -335,7 +173,7 @@ def _check_profile(key, value, builtins, base_dir):
     if not p.is_absolute() and base_dir is not None:
         p = pathlib.Path(base_dir) / p
     if not p.is_file():
-        raise _err(key, f"{value!r} is neither a standard profile ({', '.join(builtins)}) nor an existing "
+        raise key_error(key, f"{value!r} is neither a standard profile ({', '.join(builtins)}) nor an existing "
                         f"file (looked for {p})")
     return str(p.resolve())
 
@@ -348,7 +186,7 @@ def _check_wheel_source(value, base_dir):
     if not p.is_absolute() and base_dir is not None:
         p = pathlib.Path(base_dir) / p
     if not p.is_file():
-        raise _err("rail.wheels", f"{value!r} is neither 'new' nor an existing wheel study result file "
+        raise key_error("rail.wheels", f"{value!r} is neither 'new' nor an existing wheel study result file "
                                   f"(looked for {p})")
     return str(p.resolve())
 
@@ -361,12 +199,12 @@ def _check_params(sec, table, cls):
     for k, v in table.items():
         spec = keys[k]
         if spec.kind in ("choice", "bool"):
-            out[k] = _validate_value(f"{sec}.{k}", v, spec, None)
+            out[k] = check_value(f"{sec}.{k}", v, spec, None)
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-            raise _err(f"{sec}.{k}", f"expected a finite number in SI units, got {v!r}")
-        out[k] = _number(f"{sec}.{k}", v, spec)
-    _build(sec, lambda: cls(**{k: v if keys[k].kind == "bool" else _to_si(v, keys[k]) for k, v in out.items()
+            raise key_error(f"{sec}.{k}", f"expected a finite number in SI units, got {v!r}")
+        out[k] = number_of(f"{sec}.{k}", v, spec)
+    _build(sec, lambda: cls(**{k: v if keys[k].kind == "bool" else to_si(v, keys[k]) for k, v in out.items()
                                if k != "model"}))
     return out
 
@@ -374,7 +212,7 @@ def _check_params(sec, table, cls):
 def bogie_params(cfg) -> BogieParams:
     """The :class:`railwear.wheelset.BogieParams` of a config (keys its ``[bogie]`` leaves out keep the defaults)."""
     table = cfg.values.get("bogie", {})
-    return BogieParams(**{k: _to_si(v, SCHEMA["bogie"][k]) for k, v in table.items()})
+    return BogieParams(**{k: to_si(v, SCHEMA["bogie"][k]) for k, v in table.items()})
 
 
 def _key_of(section, message, names):
@@ -397,18 +235,18 @@ def _build(section, build, names=None):
     except RailwearError as exc:
         msg = re.sub(r"\b(TrackSetup|WheelsetParams|BogieParams|Averaging|EnergyLaw|ArchardKTH|USFDTGamma|"
                      r"SyntheticOperator|Integrator)\.", "", str(exc))
-        raise _err(_key_of(section, msg, names), msg) from exc
+        raise key_error(_key_of(section, msg, names), msg) from exc
 
 
 def _check_track(values):
     """``[track]``: the values must make a :class:`TrackSetup` (its bounds)."""
-    _build("track", lambda: TrackSetup(**{k: _to_si(v, SCHEMA["track"][k]) for k, v in values.items()}))
+    _build("track", lambda: TrackSetup(**{k: to_si(v, SCHEMA["track"][k]) for k, v in values.items()}))
 
 
 def averaging_of(values) -> Averaging:
     """The :class:`railwear.wear.Averaging` of validated ``[dynamics]`` and ``[contact]`` values (SI)."""
     dyn, c = values["dynamics"], values["contact"]
-    kw = {k: _to_si(dyn[k], SCHEMA["dynamics"][k]) for k in ("averaging", "tol", "t_transient", "t_chunk",
+    kw = {k: to_si(dyn[k], SCHEMA["dynamics"][k]) for k in ("averaging", "tol", "t_transient", "t_chunk",
                                                               "dt_sample", "t_max")}
     kw.update({k: c[k] for k in _PATCH_KEYS if c.get(k) is not None})
     kw.update({k: dyn[k] for k in ("engine", "ensemble", "seed") if dyn.get(k) is not None})
@@ -435,15 +273,15 @@ def _check_synthetic(table):
     for k, v in table.items():
         key = f"operator.synthetic.{k}"
         if k not in allowed:
-            raise _err(key, f"unknown option; known: {sorted(allowed)}")
+            raise key_error(key, f"unknown option; known: {sorted(allowed)}")
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise _err(key, f"expected a positive number (SI), got {v!r}")
+            raise key_error(key, f"expected a positive number (SI), got {v!r}")
         if k in _SYNTHETIC_COUNTS:
             lo, hi = _SYNTHETIC_COUNTS[k]
             if v != int(v) or not lo <= v <= hi:
-                raise _err(key, f"expected an integer in [{lo}, {hi}], got {v!r}")
+                raise key_error(key, f"expected an integer in [{lo}, {hi}], got {v!r}")
         elif not 1e-12 < v < 1e20:
-            raise _err(key, f"expected a number in (1e-12, 1e20) (SI), got {v!r}")
+            raise key_error(key, f"expected a number in (1e-12, 1e20) (SI), got {v!r}")
         out[k] = v
     _build("operator", lambda: SyntheticOperator(**out), {k: f"operator.synthetic.{k}" for k in out})
     return out
@@ -455,13 +293,6 @@ def _check_stages(cfg):
 
     _build("wear", lambda: build_law(cfg))
     _build("integrator", lambda: build_integrator(cfg, np.linspace(0.0, 0.12, 241)))
-
-
-def _to_si(v, spec):
-    """A value in its key's config unit -> SI (``value * factor``, the one conversion of the package)."""
-    if v is None or spec.dim is None or spec.kind != "float":
-        return v
-    return v * UNITS[spec.dim][spec.unit]
 
 
 @dataclass(frozen=True, eq=False)
@@ -484,7 +315,7 @@ class StudyConfig:
         """The value of ``section.key`` in SI units."""
         v = self.values[section][key]
         spec = SCHEMA[section].get(key)
-        return v if spec is None else _to_si(v, spec)
+        return v if spec is None else to_si(v, spec)
 
     def to_dict(self) -> dict:
         """A plain nested dict that :func:`load_config` turns back into an equal config."""
@@ -556,23 +387,23 @@ def load_config(path_or_dict=None, *, base_dir=None) -> StudyConfig:
     cases = raw.pop("case", None)  # the [[case]] array of tables of a load collective (railwear.study.cases)
     for sec in raw:
         if sec not in SCHEMA:
-            raise _err(sec, f"unknown section; known sections: {sorted(SCHEMA)}")
+            raise key_error(sec, f"unknown section; known sections: {sorted(SCHEMA)}")
         if not isinstance(raw[sec], dict):
-            raise _err(sec, f"expected a table ([{sec}]), got {raw[sec]!r}")
+            raise key_error(sec, f"expected a table ([{sec}]), got {raw[sec]!r}")
     for sec, keys in SCHEMA.items():
         given = raw.get(sec, {})
         for k in given:
             if (sec, k) in RENAMED:
-                raise _err(f"{sec}.{k}", f"this key is gone; use {RENAMED[sec, k]}")
+                raise key_error(f"{sec}.{k}", f"this key is gone; use {RENAMED[sec, k]}")
             if k not in keys:
                 what = {"vehicle": "wheelset parameter", "bogie": "bogie parameter"}.get(sec, "key")
-                raise _err(f"{sec}.{k}", f"unknown {what}; known keys of [{sec}]: {sorted(keys)}")
+                raise key_error(f"{sec}.{k}", f"unknown {what}; known keys of [{sec}]: {sorted(keys)}")
         if sec == "vehicle":
             values[sec] = _check_params(sec, given, WheelsetParams)
             continue
         if sec in OPTIONAL_SECTIONS:       # [bogie]: read only for vehicle.model = "bogie"
             if given and values["vehicle"].get("model", "wheelset") != "bogie":
-                raise _err(f"bogie.{next(iter(given))}", "the [bogie] section needs vehicle.model = \"bogie\" (the "
+                raise key_error(f"bogie.{next(iter(given))}", "the [bogie] section needs vehicle.model = \"bogie\" (the "
                                                         "study runs the single wheelset otherwise)")
             if given:
                 values[sec] = _check_params(sec, given, BogieParams)
@@ -580,7 +411,7 @@ def load_config(path_or_dict=None, *, base_dir=None) -> StudyConfig:
         out = {}
         for k, spec in keys.items():
             v = given.get(k, copy.deepcopy(spec.default))
-            out[k] = _validate_value(f"{sec}.{k}", v, spec, base_dir)
+            out[k] = check_value(f"{sec}.{k}", v, spec, base_dir)
         values[sec] = out
     values["wheel"]["profile"] = _check_profile("wheel.profile", values["wheel"]["profile"], st.BUILTIN_WHEELS,
                                                 base_dir)
@@ -593,7 +424,7 @@ def load_config(path_or_dict=None, *, base_dir=None) -> StudyConfig:
     _check_averaging(values)
     st.check_ranges(values)
     if values["study"]["wear"] != "wheel" and values["vehicle"].get("model", "wheelset") != "wheelset":
-        raise _err("vehicle.model", f"study.wear = {values['study']['wear']!r}: the rail study runs the single "
+        raise key_error("vehicle.model", f"study.wear = {values['study']['wear']!r}: the rail study runs the single "
                                     "wheelset (the bogie is not applied to the rail yet); use 'wheelset'")
     if cases is not None:
         from .cases import check_cases
@@ -603,7 +434,7 @@ def load_config(path_or_dict=None, *, base_dir=None) -> StudyConfig:
             site = {(c["radius"], c["direction"] if c["radius"] != math.inf else "", c["superelevation"])
                     for c in values["case"]}
             if len(site) > 1:
-                raise _err("case", f"study.wear = {values['study']['wear']!r}: the [[case]] tables of a rail study "
+                raise key_error("case", f"study.wear = {values['study']['wear']!r}: the [[case]] tables of a rail study "
                                    "are the traffic of one rail site and must share its radius, direction and "
                                    "superelevation")
     cfg = StudyConfig(values=values, base_dir=base_dir)
