@@ -31,18 +31,16 @@ from __future__ import annotations
 
 import inspect
 import math
-import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..errors import ConvergenceError, ParameterError
-from ..geometry import WheelRailGeometry
 from ..track import Irregularities
 from ..wear import ATTRACTORS, Averaging, mean_wear_power, mean_wear_powers
 from .sides import mean_sides
 from ..wheelset import GRAVITY, Curve, check_speed
-from .operators import Evaluation
+from .operators import Evaluation, timed
 from .wear_operator import MEMBER_INFO, WearOperator, phase_window
 
 __all__ = ["LoadCase", "CollectiveOperator", "balanced_superelevation", "BALANCED_CANT_LIMIT", "CASE_INFO",
@@ -316,17 +314,12 @@ class CollectiveOperator(WearOperator):
         ``case_rate`` [m/m] (n_cases, n); of the bogie also ``case_wheelset_power`` (n_cases, 2, n)
         [W/m^2], each case's power of the leading and the trailing wheelset.
         """
-        t0 = time.perf_counter()
-        worn = self.worn_profiles(w)
-        t1 = time.perf_counter()
-        geo = WheelRailGeometry(worn, self.rail, self.setup, device=self.device, **self.geometry_kw)
-        t2 = time.perf_counter()
-        models = self._models(geo)
-        t3 = time.perf_counter()
-        check = any(abs(float(d) - x) <= 1e-9 * max(1.0, abs(x)) for x in self.uniqueness_at)
+        worn, geo, models = self._chain(w, self._models)
+        check = self._checks_at(d)
         where = f"d = {float(d) / 1e3:.6g} km"
-        P_cases, cells, checks, t_check = [], [], [], 0.0
-        wps = self._case_powers(models)
+        P_cases, cells, checks = [], [], []
+        with timed(self.timings, "power"):
+            wps = self._case_powers(models)
         for i, c in enumerate(self.cases):
             model = models[self.params.mu if c.mu is None else c.mu]
             wp = wps[i]
@@ -334,33 +327,28 @@ class CollectiveOperator(WearOperator):
             if self.cellwise:
                 cells.append(self._side_field(wp, "wheel_rate", wp.rate))
             if check:
-                tc = time.perf_counter()
-                run_kw = self._case_kw(i)
-                if self.tracks[i] is not None:  # on irregular track the check's windows cover the same track
-                    run_kw["t_chunk"] = self._t_chunk
-                checks.append(self.uniqueness_check(model, wp, where=f"{where}, case {c.label!r}", V=c.V,
-                                                    run_kw=run_kw))
-                t_check += time.perf_counter() - tc
-        t4 = time.perf_counter()
-        P_cases = np.array(P_cases)
-        P = self.time_shares[0] * P_cases[0]
-        for k in range(1, len(self.cases)):
-            P = P + self.time_shares[k] * P_cases[k]
-        info = self._route_info(wps)
-        self.evaluation_log.append({"distance": float(d), **info})
-        info.update(self._member_info(wps))
-        info.update(self._case_info(wps, P_cases))
-        if self.vehicle == "bogie":   # (n_cases, 2, n) each case's power of the leading and the trailing wheelset
-            info["case_wheelset_power"] = np.array([self._wheelset_power(wp) for wp in wps])
-        if checks:
-            info.update(self._worst_check(checks))
-            self.timings["uniqueness"] += t_check
-        if self.cellwise:  # the laws applied cell by cell: each case's depth rate [m/s] (evaluate takes it)
-            info["case_depth_rate"] = np.array(cells)
-        self._diagnostics(geo, worn, info, w)
-        t5 = time.perf_counter()
-        for k, dt in zip(self.timings, (t1 - t0, t2 - t1, t3 - t2, t4 - t3 - t_check, t5 - t4)):
-            self.timings[k] += dt
+                with timed(self.timings, "uniqueness"):
+                    run_kw = self._case_kw(i)
+                    if self.tracks[i] is not None:  # on irregular track the check's windows cover the same track
+                        run_kw["t_chunk"] = self._t_chunk
+                    checks.append(self.uniqueness_check(model, wp, where=f"{where}, case {c.label!r}", V=c.V,
+                                                        run_kw=run_kw))
+        with timed(self.timings, "diagnostics"):
+            P_cases = np.array(P_cases)
+            P = self.time_shares[0] * P_cases[0]
+            for k in range(1, len(self.cases)):
+                P = P + self.time_shares[k] * P_cases[k]
+            info = self._route_info(wps)
+            self.evaluation_log.append({"distance": float(d), **info})
+            info.update(self._member_info(wps))
+            info.update(self._case_info(wps, P_cases))
+            if self.vehicle == "bogie":   # (n_cases, 2, n) each case's power of the leading and the trailing wheelset
+                info["case_wheelset_power"] = np.array([self._wheelset_power(wp) for wp in wps])
+            if checks:
+                info.update(self._worst_check(checks))
+            if self.cellwise:  # the laws applied cell by cell: each case's depth rate [m/s] (evaluate takes it)
+                info["case_depth_rate"] = np.array(cells)
+            self._diagnostics(geo, worn, info, w)
         return P, info, P_cases
 
     def evaluate(self, d, w) -> Evaluation:

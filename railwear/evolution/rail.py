@@ -27,7 +27,6 @@ Theory: docs/theory/rail_wear.md.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -38,7 +37,7 @@ from ..wear import EnergyLaw, WearLaw, rail_wear_per_passage
 from ..wheelset import GRAVITY, WheelsetModel
 from .drive import integrate
 from .integrators import PASSAGES
-from .operators import Evaluation
+from .operators import Evaluation, timed
 from .wear_operator import GEOMETRY_OPTIONS, MODEL_OPTIONS, POWER_OPTIONS, _options
 
 __all__ = ["RailMeasures", "rail_measures", "RailWearOperator", "RailStudyResult", "run_rail_study",
@@ -285,28 +284,23 @@ class RailWearOperator:
         w = np.asarray(w, dtype=np.float64)
         if w.shape != self.s.shape or not np.all(np.isfinite(w)):
             raise ParameterError(f"RailWearOperator: w must be finite with shape {self.s.shape}, got {w.shape}")
-        t0 = time.perf_counter()
-        worn = self.worn_profile(w)
-        self.timings["profile"] += time.perf_counter() - t0
+        with timed(self.timings, "profile"):
+            worn = self.worn_profile(w)
         rate, energy = np.zeros_like(self.s), np.zeros_like(self.s)
         epl, band, conv, t_tot = np.zeros(2), [np.inf, -np.inf], True, 0.0
         for wheel, c in zip(self.wheels, self.weights):
             if c == 0:
                 continue
-            t0 = time.perf_counter()
-            geo = self.geometry(worn, wheel)
-            self.timings["geometry"] += time.perf_counter() - t0
+            with timed(self.timings, "geometry"):
+                geo = self.geometry(worn, wheel)
             models = {}
             for share, V, law, mu, kw in self.runs:
-                t1 = time.perf_counter()
-                if mu not in models:   # one contact table per friction coefficient
-                    p = self.params if mu == self.params.mu else replace(self.params, mu=mu)
-                    models[mu] = WheelsetModel(geo, p, contact_law=self.contact_law, **self.model_kw)
-                t2 = time.perf_counter()
-                rw = rail_wear_per_passage(models[mu], V, law=law, **{**self.power_kw, **kw})
-                t3 = time.perf_counter()
-                self.timings["model"] += t2 - t1
-                self.timings["wear"] += t3 - t2
+                with timed(self.timings, "model"):
+                    if mu not in models:   # one contact table per friction coefficient
+                        p = self.params if mu == self.params.mu else replace(self.params, mu=mu)
+                        models[mu] = WheelsetModel(geo, p, contact_law=self.contact_law, **self.model_kw)
+                with timed(self.timings, "wear"):
+                    rw = rail_wear_per_passage(models[mu], V, law=law, **{**self.power_kw, **kw})
                 if rw.s.shape != self.s.shape:
                     raise ProfileError(f"the worn rail has {rw.s.size} points, the new one {self.s.size}")
                 cw = c * share

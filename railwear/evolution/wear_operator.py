@@ -5,7 +5,6 @@ profile's diagnostics and the uniqueness check of the mean."""
 from __future__ import annotations
 
 import math
-import time
 import warnings
 
 import numpy as np
@@ -15,7 +14,7 @@ from ..geometry import WheelRailGeometry, equivalent_conicity
 from ..profiles import WheelMeasures, wheel_measures
 from ..wear import Averaging, mean_wear_power
 from ..wheelset import BogieModel, BogieParams, WheelsetModel
-from .operators import PowerOperator
+from .operators import PowerOperator, timed
 from .sides import check_wheels, mean_sides, side_measures, side_power, split_sides, worn_sides
 
 __all__ = ["WearOperator", "GEOMETRY_OPTIONS", "MODEL_OPTIONS", "POWER_OPTIONS", "UNIQUENESS_STATES",
@@ -286,6 +285,21 @@ class WearOperator(PowerOperator):
         t_r = (self.s - self.s[0]) / (self.s[-1] - self.s[0])
         return np.interp(t_r, t_w, P_worn)
 
+    def _chain(self, w, build):
+        """The worn profiles of ``w``, their :class:`WheelRailGeometry` and ``build(geometry)`` (the vehicle
+        model, or the models of a collective), each stage's wall time added to ``timings``."""
+        with timed(self.timings, "profile"):
+            worn = self.worn_profiles(w)
+        with timed(self.timings, "geometry"):
+            geo = WheelRailGeometry(worn, self.rail, self.setup, device=self.device, **self.geometry_kw)
+        with timed(self.timings, "model"):
+            models = build(geo)
+        return worn, geo, models
+
+    def _checks_at(self, d) -> bool:
+        """Whether the uniqueness check runs at the distance ``d`` [m] (one of ``uniqueness_at``)."""
+        return any(abs(float(d) - x) <= 1e-9 * max(1.0, abs(x)) for x in self.uniqueness_at)
+
     def power(self, d, w):
         """Mean power [W/m^2] on the reference grid and ``info``.
 
@@ -313,35 +327,26 @@ class WearOperator(PowerOperator):
         failed (diagnostics never stop a study); at a distance of
         ``uniqueness_at``, the entries of :meth:`uniqueness_check`.
         """
-        t0 = time.perf_counter()
-        worn = self.worn_profiles(w)
-        t1 = time.perf_counter()
-        geo = WheelRailGeometry(worn, self.rail, self.setup, device=self.device, **self.geometry_kw)
-        t2 = time.perf_counter()
-        model = self.vehicle_model(geo)
-        t3 = time.perf_counter()
-        wp = mean_wear_power(model, self.V, wear_law=self.law if self.cellwise else None, wheels=self.wheels,
-                             **self.power_kw)
-        t4 = time.perf_counter()
-        P = self._side_field(wp, "wheel_power", wp.power)
-        info = {"t_total": float(wp.t_total), "converged": float(bool(wp.converged)),
-                **{k: float(wp.info[k]) for k in MEAN_INFO + ENSEMBLE_INFO}}
-        self.evaluation_log.append({"distance": float(d), **info})
-        info.update({k: np.asarray(wp.info[k], dtype=np.float64) for k in MEMBER_INFO})
-        info["member_phase"] = phase_window(wp.phase)
-        if self.vehicle == "bogie":   # each wheelset's mean power, the leading one first
-            info["wheelset_power"] = self._wheelset_power(wp)
-        if self.cellwise:        # the wear rate of the law cell by cell (PowerOperator.evaluate takes it)
-            info["wear_depth_rate"] = self._side_field(wp, "wheel_rate", wp.rate)
-        t_check = 0.0
-        if any(abs(float(d) - x) <= 1e-9 * max(1.0, abs(x)) for x in self.uniqueness_at):
-            info.update(self.uniqueness_check(model, wp, where=f"d = {float(d) / 1e3:.6g} km"))
-            t_check = time.perf_counter() - t4
-            self.timings["uniqueness"] += t_check
-        self._diagnostics(geo, worn, info, w)
-        t5 = time.perf_counter()
-        for k, dt in zip(self.timings, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4 - t_check)):
-            self.timings[k] += dt
+        worn, geo, model = self._chain(w, self.vehicle_model)
+        with timed(self.timings, "power"):
+            wp = mean_wear_power(model, self.V, wear_law=self.law if self.cellwise else None, wheels=self.wheels,
+                                 **self.power_kw)
+        with timed(self.timings, "diagnostics"):
+            P = self._side_field(wp, "wheel_power", wp.power)
+            info = {"t_total": float(wp.t_total), "converged": float(bool(wp.converged)),
+                    **{k: float(wp.info[k]) for k in MEAN_INFO + ENSEMBLE_INFO}}
+            self.evaluation_log.append({"distance": float(d), **info})
+            info.update({k: np.asarray(wp.info[k], dtype=np.float64) for k in MEMBER_INFO})
+            info["member_phase"] = phase_window(wp.phase)
+            if self.vehicle == "bogie":   # each wheelset's mean power, the leading one first
+                info["wheelset_power"] = self._wheelset_power(wp)
+            if self.cellwise:        # the wear rate of the law cell by cell (PowerOperator.evaluate takes it)
+                info["wear_depth_rate"] = self._side_field(wp, "wheel_rate", wp.rate)
+        if self._checks_at(d):
+            with timed(self.timings, "uniqueness"):
+                info.update(self.uniqueness_check(model, wp, where=f"d = {float(d) / 1e3:.6g} km"))
+        with timed(self.timings, "diagnostics"):
+            self._diagnostics(geo, worn, info, w)
         return P, info
 
     def _wheelset_power(self, wp) -> np.ndarray:
