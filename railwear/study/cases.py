@@ -40,9 +40,8 @@ from ..track import Irregularities
 from ..wheelset import Curve
 from . import settings as st
 from .keys import check_value, key_error, number_of, spec_of, to_si
-from .tomlio import _toml_value
 
-__all__ = ["CASE_SCHEMA", "CASE_UNITS", "check_cases", "cases_to_toml", "build_cases", "case_si"]
+__all__ = ["CASE_SCHEMA", "CASE_UNITS", "check_cases", "build_cases", "case_si"]
 
 #: {key: Spec} of a ``[[case]]`` table, from :class:`railwear.study.settings.CaseSettings`
 CASE_SCHEMA = {f.name: spec_of(st.CaseSettings, f.name, kind="float" if f.name in ("speed", "mu") else None)
@@ -149,18 +148,6 @@ def build_cases(cfg) -> list:
         except RailwearError as exc:
             raise ConfigError(f"case[{i}]: {exc}") from exc
     return out
-
-
-def cases_to_toml(cases) -> str:
-    """The ``[[case]]`` tables as TOML text."""
-    lines = []
-    for c in cases:
-        lines.append("[[case]]")
-        for k, v in c.items():
-            if v is not None:
-                lines.append(f"{k} = {_toml_value(v)}")
-        lines.append("")
-    return "\n".join(lines)
 
 
 #: units and descriptions of the collective's entries of ``history/info`` (the result file's

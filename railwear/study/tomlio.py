@@ -15,7 +15,7 @@ import math
 
 from ..errors import ConfigError
 
-__all__ = ["to_toml"]
+__all__ = ["to_toml", "array_of_tables"]
 
 
 def _toml_value(v):
@@ -52,7 +52,17 @@ def to_toml(d: dict) -> str:
         if sec != "case":
             table(sec, t)
     if d.get("case"):  # the [[case]] array of tables, after the sections
-        from .cases import cases_to_toml
+        lines.append(array_of_tables("case", d["case"]))
+    return "\n".join(lines)
 
-        lines.append(cases_to_toml(d["case"]))
+
+def array_of_tables(name: str, rows) -> str:
+    """``rows`` (dicts of values) as the TOML array of tables ``[[name]]`` (None values are omitted)."""
+    lines = []
+    for row in rows:
+        lines.append(f"[[{name}]]")
+        for k, v in row.items():
+            if v is not None:
+                lines.append(f"{k} = {_toml_value(v)}")
+        lines.append("")
     return "\n".join(lines)
