@@ -2,8 +2,8 @@
 
 Modules: :mod:`~railwear.wheelset.params` (:class:`WheelsetParams`, the creep
 law they select), :mod:`~railwear.wheelset.table` (the contact-geometry table
-and its lateral grid), :mod:`~railwear.wheelset.model` (:class:`WheelsetModel`,
-:class:`SimulationResult`), :mod:`~railwear.wheelset.sweep` (:class:`SweepResult`,
+and its lateral grid), :mod:`~railwear.wheelset.model` (:class:`WheelsetModel`),
+:mod:`~railwear.wheelset.result` (:class:`SimulationResult`), :mod:`~railwear.wheelset.sweep` (:class:`SweepResult`,
 :func:`classify_motion`, critical speed and speed sweeps),
 :mod:`~railwear.wheelset.irregular` (the irregular track, a
 :class:`railwear.track.TrackInput`, at the wheelset's position; docs/theory/track.md),
@@ -108,7 +108,8 @@ any callable ``law(a, b, N, creepage) -> (Fx, Fy, Mz)`` (arrays (n,),
 creepage (n, 3)).
 """
 
-from .model import SimulationResult, WheelsetModel
+from .model import WheelsetModel
+from .result import SimulationResult
 from .sweep import SweepResult, classify_motion
 from .irregular import check_track
 from .params import GRAVITY, Curve, WheelsetParams, check_curve, check_speed, check_state

@@ -32,8 +32,8 @@ from ..errors import ConvergenceError, ParameterError
 from ..track import TrackInput
 from .batch_inputs import check_inputs, check_step_options, starting_steps
 from .irregular import check_track_range, check_x0, track_state, track_table
-from .model import SimulationResult
 from .params import Curve, check_time_span
+from .result import SimulationResult
 
 __all__ = ["BatchEngine", "BatchSimulationResult", "batch_engine", "is_batch", "simulate_batch"]
 

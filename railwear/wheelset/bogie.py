@@ -28,9 +28,10 @@ from scipy.optimize import root
 
 from ..errors import ConvergenceError, ParameterError
 from ..units import quantity, quantity_of
-from .model import SimulationResult, TrajectoryArrays, WheelsetModel
 from .irregular import check_track, check_track_range
+from .model import WheelsetModel
 from .params import check_curve, check_speed, check_time_span
+from .result import SimulationResult, TrajectoryArrays
 from .sweep import linear_critical_speed
 
 __all__ = ["BogieParams", "BogieModel", "BogieSimulationResult", "N_BOGIE_STATE", "check_bogie_state",
