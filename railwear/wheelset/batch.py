@@ -32,7 +32,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..track import TrackInput
 from .batch_inputs import check_inputs, check_step_options, starting_steps
 from .irregular import check_track_range, check_x0, track_state, track_table
-from .params import Curve, check_time_span
+from .params import STATE_ATOL, Curve, check_time_span
 from .result import SimulationResult
 
 __all__ = ["BatchEngine", "BatchSimulationResult", "batch_engine", "is_batch", "simulate_batch"]
@@ -393,7 +393,7 @@ class BatchEngine:
         tk = (tracks, index, x0)
         if tracks is not None:
             check_track_range(tracks, index, V, x0, t0, t1)
-        t_eval, atol = check_step_options(t0, t1, t_eval, rtol, atol, (1e-7, 1e-7, 1e-5, 1e-5), max_step, chunk)
+        t_eval, atol = check_step_options(t0, t1, t_eval, rtol, atol, STATE_ATOL, max_step, chunk)
         tab = self.table
         rel = q0[:, :2].copy()
         if tracks is not None:

@@ -30,20 +30,13 @@ from ..errors import ConvergenceError, ParameterError
 from ..units import quantity, quantity_of
 from .irregular import check_track, check_track_range
 from .model import WheelsetModel
-from .params import check_curve, check_speed, check_time_span
-from .result import SimulationResult, TrajectoryArrays
+from .params import (N_BOGIE_STATE, STATE_ATOL, check_bogie_state, check_curve, check_speed, check_time_span,
+                     wheelset_positions)
+from .result import CONTACT_FIELDS, BogieSimulationResult
 from .sweep import linear_critical_speed
 
 __all__ = ["BogieParams", "BogieModel", "BogieSimulationResult", "N_BOGIE_STATE", "check_bogie_state",
            "CONTACT_FIELDS", "wheelset_positions"]
-
-#: states of the bogie: per wheelset (y, psi, ydot, psidot), leading (0) then trailing (1), then the frame's
-N_BOGIE_STATE = 12
-#: the per-wheelset contact fields of a result (the names of SimulationResult / BatchSimulationResult)
-CONTACT_FIELDS = ("valid", "creepages", "normal_force", "creep_force", "s_wheel", "y_wheel", "angle", "radius",
-                  "a", "b", "roll", "P_diss", "P_drive", "s_rail")
-_ATOL1 = np.array([1e-7, 1e-7, 1e-5, 1e-5])      # per (y, psi, ydot, psidot) at rtol 1e-4, as the wheelset
-
 
 @dataclass(frozen=True)
 class BogieParams:
@@ -180,79 +173,6 @@ class BogieParams:
         return 2.0 * self.c_sx * self.d_sx ** 2
 
 
-def check_bogie_state(state, name="initial_state") -> np.ndarray:
-    """A bogie state (12,) as float64: per wheelset (y [m], psi [rad], ydot [m/s], psidot [rad/s]),
-    leading then trailing, then the frame's. Raises :class:`ParameterError` naming ``name``."""
-    try:
-        s = np.asarray(state, dtype=np.float64).ravel()
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be {N_BOGIE_STATE} numbers, got {state!r}") from None
-    if s.shape != (N_BOGIE_STATE,):
-        raise ParameterError(f"{name} must hold {N_BOGIE_STATE} numbers (y, psi, ydot, psidot of the leading "
-                             f"wheelset, the trailing wheelset and the frame), got shape {np.shape(state)}")
-    if not np.all(np.isfinite(s)):
-        raise ParameterError(f"{name} must be finite, got {state!r}")
-    return s
-
-
-def wheelset_positions(x, b) -> np.ndarray:
-    """Track positions [m] of a bogie's wheelsets, (..., 2) (leading, trailing), from the bogie's
-    position ``x`` [m] (that of its trailing wheelset, so that a run from x = 0 stays on a track
-    that starts there) and its half wheelbase ``b`` [m]: the leading wheelset runs 2 b ahead."""
-    x = np.asarray(x, dtype=np.float64)
-    return np.stack([x + 2.0 * float(b), x], axis=-1)
-
-
-@dataclass(frozen=True, eq=False)
-class BogieSimulationResult(TrajectoryArrays):
-    """A bogie trajectory.
-
-    Attributes
-    ----------
-    V : forward speed [m/s]
-    t : (n_t,) time [s]
-    states : (n_t, 12) per wheelset (y [m], psi [rad], ydot [m/s], psidot [rad/s]), leading then
-        trailing, then the frame's (y, psi, ydot, psidot); wheelset coordinates relative to the
-        track at the wheelset, the frame's relative to the track at the bogie centre
-    valid, creepages, normal_force, creep_force, s_wheel, y_wheel, angle, radius, a, b :
-        (2, n_t, 2, K[, 3]) the contact fields of :class:`~railwear.wheelset.SimulationResult`
-        with a leading wheelset axis (0 leading, 1 trailing)
-    roll, P_diss, P_drive : (2, n_t) per wheelset [rad, W, W]
-    status : solve_ivp status message
-    nfev : right-hand-side evaluations
-    s_rail : (2, n_t, 2, K) contact positions on the rail profile (arc length) [m]
-    """
-
-    @property
-    def y(self):
-        """(2, n_t) lateral shifts of the wheelsets [m]."""
-        return self.states[:, 0:8:4].T
-
-    @property
-    def psi(self):
-        """(2, n_t) yaw angles of the wheelsets from the local radial direction [rad]."""
-        return self.states[:, 1:8:4].T
-
-    @property
-    def angle_of_attack(self):
-        """(n_t,) angle of attack of the leading wheelset [rad]: its yaw from the track's tangent."""
-        return self.states[:, 1].copy()
-
-    @property
-    def frame(self):
-        """(n_t, 4) the frame's (y, psi, ydot, psidot)."""
-        return self.states[:, 8:12]
-
-    def wheelset(self, i) -> SimulationResult:
-        """Wheelset i (0 leading, 1 trailing) as a :class:`~railwear.wheelset.SimulationResult`."""
-        i = int(i)
-        if i not in (0, 1):
-            raise ParameterError(f"wheelset index must be 0 (leading) or 1 (trailing), got {i}")
-        return SimulationResult(V=self.V, t=self.t, states=self.states[:, 4 * i:4 * i + 4],
-                                **{f: getattr(self, f)[i] for f in CONTACT_FIELDS}, status=self.status,
-                                nfev=self.nfev)
-
-
 class BogieModel:
     """Cooperrider's two-axle bogie on the contact table of a wheelset model.
 
@@ -385,7 +305,7 @@ class BogieModel:
             return min(tab.y[-1] - r[:, 0].max(), tab.yaw[-1] - r[:, 1].max())
         leave.terminal = True
         if atol is None:
-            atol = np.tile(_ATOL1, 3) * (rtol / 1e-4)
+            atol = np.tile(STATE_ATOL, 3) * (rtol / 1e-4)
         sol = solve_ivp(self.rhs, (t0, t1), q0, method=method, t_eval=t_eval, args=(V, curve, track, x0),
                         rtol=rtol, atol=atol, events=leave, max_step=max_step)
         if sol.status == 1 and len(sol.t_events[0]):

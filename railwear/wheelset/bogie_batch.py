@@ -25,9 +25,9 @@ from ..errors import ConvergenceError, ParameterError
 from ..track import TrackInput
 from .batch import STATUS, BatchArrays, BatchEngine
 from .batch_inputs import check_batch, check_inputs, check_step_options, starting_steps
-from .bogie import _ATOL1, CONTACT_FIELDS, N_BOGIE_STATE, BogieSimulationResult, wheelset_positions
 from .irregular import check_track_range, check_x0, track_state, track_table
-from .params import Curve, check_time_span
+from .params import N_BOGIE_STATE, STATE_ATOL, Curve, check_time_span, wheelset_positions
+from .result import CONTACT_FIELDS, BogieSimulationResult
 
 __all__ = ["BogieBatchEngine", "BogieBatchResult", "bogie_batch_engine", "is_bogie_batch",
            "simulate_bogie_batch", "check_bogie_batch"]
@@ -157,7 +157,7 @@ class BogieBatchEngine:
         tangent track or in steady curves (``curve``: one Curve or one per trajectory), on the ideal
         or an irregular track (``track``: None, a :class:`~railwear.track.TrackInput` for all, or one
         (or None) per trajectory): the bogie's trailing wheelset is at x = ``x0`` + V t [m] on it, the
-        leading one at x + 2 b (:func:`~railwear.wheelset.bogie.wheelset_positions`), and both must
+        leading one at x + 2 b (:func:`~railwear.wheelset.params.wheelset_positions`), and both must
         stay on the track over ``t_span``. Wheelset and frame states are then measured from the
         design track, the contacts read at each wheelset's position relative to its displaced rails
         (docs/theory/bogie.md).
@@ -178,7 +178,7 @@ class BogieBatchEngine:
         if tracks is not None:
             for xw in xw0.T:
                 check_track_range(tracks, index, V, xw, t0, t1)
-        t_eval, atol = check_step_options(t0, t1, t_eval, rtol, atol, np.tile(_ATOL1, 3), max_step, chunk)
+        t_eval, atol = check_step_options(t0, t1, t_eval, rtol, atol, np.tile(STATE_ATOL, 3), max_step, chunk)
         tab = self.table
         rel = q0[:, :8].reshape(n, 2, 4)[..., :2].copy()
         if tracks is not None:                     # the positions relative to the displaced rails

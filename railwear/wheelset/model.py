@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from ..errors import ConvergenceError, GeometryError, ParameterError
 from .irregular import check_track, check_track_range, track_state, track_table
-from .params import GRAVITY, WheelsetParams, _make_law, check_curve, check_speed, check_state, check_time_span
+from .params import GRAVITY, STATE_ATOL, WheelsetParams, _make_law, check_curve, check_speed, check_state, check_time_span
 from .result import SimulationResult
 from .sweep import SweepResult, classify_motion, linear_critical_speed, speed_sweep
 from .table import _DY_CORE, _Y_CORE, MAX_TABLE_NODES, _geometry_table, _lateral_grid, _Table, symmetric_grid
@@ -466,7 +466,7 @@ class WheelsetModel:
             return min(tab.y[-1] - abs(r[0]), tab.yaw[-1] - abs(r[1]))
         leave.terminal = True
         if atol is None:
-            atol = np.array([1e-7, 1e-7, 1e-5, 1e-5]) * (rtol / 1e-4)
+            atol = np.array(STATE_ATOL) * (rtol / 1e-4)
         kw = dict(method=method, t_eval=t_eval, args=(V, curve, track, x0), rtol=rtol, atol=atol, events=leave,
                   max_step=max_step)
         sol = solve_ivp(self.rhs, (t0, t1), q0, **kw)

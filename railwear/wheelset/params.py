@@ -19,12 +19,20 @@ from ..errors import ParameterError
 from ..units import quantity, quantity_of
 
 __all__ = ["WheelsetParams", "Curve", "check_curve", "GRAVITY", "check_speed", "check_state", "SPEED_RANGE",
-           "check_time_span", "MAX_SIM_TIME", "MAX_OUTPUT_POINTS"]
+           "check_time_span", "MAX_SIM_TIME", "MAX_OUTPUT_POINTS", "STATE_ATOL", "N_BOGIE_STATE", "check_bogie_state",
+           "wheelset_positions"]
 
 _FLAGS = ("flange_spring", "gyro")
 
 #: standard acceleration of gravity [m/s^2] (CGPM 1901)
 GRAVITY = 9.80665
+
+#: absolute tolerances of a wheelset state (y [m], psi [rad], ydot [m/s], psidot [rad/s]) at rtol 1e-4 (they
+#: scale with rtol), for the SciPy path and the batched engines of the wheelset and of the bogie
+STATE_ATOL = (1e-7, 1e-7, 1e-5, 1e-5)
+
+#: states of the bogie: per wheelset (y, psi, ydot, psidot), leading (0) then trailing (1), then the frame's
+N_BOGIE_STATE = 12
 
 
 @dataclass(frozen=True)
@@ -365,6 +373,29 @@ def check_state(state, name="initial_state") -> np.ndarray:
     if not np.all(np.isfinite(s)):
         raise ParameterError(f"{name} must be finite, got {state!r}")
     return s
+
+
+def check_bogie_state(state, name="initial_state") -> np.ndarray:
+    """A bogie state (12,) as float64: per wheelset (y [m], psi [rad], ydot [m/s], psidot [rad/s]),
+    leading then trailing, then the frame's. Raises :class:`ParameterError` naming ``name``."""
+    try:
+        s = np.asarray(state, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be {N_BOGIE_STATE} numbers, got {state!r}") from None
+    if s.shape != (N_BOGIE_STATE,):
+        raise ParameterError(f"{name} must hold {N_BOGIE_STATE} numbers (y, psi, ydot, psidot of the leading "
+                             f"wheelset, the trailing wheelset and the frame), got shape {np.shape(state)}")
+    if not np.all(np.isfinite(s)):
+        raise ParameterError(f"{name} must be finite, got {state!r}")
+    return s
+
+
+def wheelset_positions(x, b) -> np.ndarray:
+    """Track positions [m] of a bogie's wheelsets, (..., 2) (leading, trailing), from the bogie's
+    position ``x`` [m] (that of its trailing wheelset, so that a run from x = 0 stays on a track
+    that starts there) and its half wheelbase ``b`` [m]: the leading wheelset runs 2 b ahead."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.stack([x + 2.0 * float(b), x], axis=-1)
 
 
 def _make_law(contact_law, params: WheelsetParams, device):

@@ -1,5 +1,5 @@
-"""The arrays of a simulated trajectory: :class:`TrajectoryArrays` and the wheelset's
-:class:`SimulationResult` (the scalar SciPy path's and, with a leading trajectory axis, the
+"""The arrays of a simulated trajectory: :class:`TrajectoryArrays`, the wheelset's
+:class:`SimulationResult` and the bogie's :class:`BogieSimulationResult` (the scalar SciPy path's and, with a leading trajectory axis, the
 batched engine's :class:`~railwear.wheelset.BatchSimulationResult` build on it)."""
 
 from __future__ import annotations
@@ -8,7 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TrajectoryArrays", "SimulationResult"]
+from ..errors import ParameterError
+
+__all__ = ["TrajectoryArrays", "SimulationResult", "BogieSimulationResult", "CONTACT_FIELDS"]
+
+#: the per-wheelset contact fields of a result (the names of SimulationResult / BatchSimulationResult)
+CONTACT_FIELDS = ("valid", "creepages", "normal_force", "creep_force", "s_wheel", "y_wheel", "angle", "radius",
+                  "a", "b", "roll", "P_diss", "P_drive", "s_rail")
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,3 +82,53 @@ class SimulationResult(TrajectoryArrays):
     @property
     def psi(self):
         return self.states[:, 1]
+
+
+@dataclass(frozen=True, eq=False)
+class BogieSimulationResult(TrajectoryArrays):
+    """A bogie trajectory.
+
+    Attributes
+    ----------
+    V : forward speed [m/s]
+    t : (n_t,) time [s]
+    states : (n_t, 12) per wheelset (y [m], psi [rad], ydot [m/s], psidot [rad/s]), leading then
+        trailing, then the frame's (y, psi, ydot, psidot); wheelset coordinates relative to the
+        track at the wheelset, the frame's relative to the track at the bogie centre
+    valid, creepages, normal_force, creep_force, s_wheel, y_wheel, angle, radius, a, b :
+        (2, n_t, 2, K[, 3]) the contact fields of :class:`~railwear.wheelset.SimulationResult`
+        with a leading wheelset axis (0 leading, 1 trailing)
+    roll, P_diss, P_drive : (2, n_t) per wheelset [rad, W, W]
+    status : solve_ivp status message
+    nfev : right-hand-side evaluations
+    s_rail : (2, n_t, 2, K) contact positions on the rail profile (arc length) [m]
+    """
+
+    @property
+    def y(self):
+        """(2, n_t) lateral shifts of the wheelsets [m]."""
+        return self.states[:, 0:8:4].T
+
+    @property
+    def psi(self):
+        """(2, n_t) yaw angles of the wheelsets from the local radial direction [rad]."""
+        return self.states[:, 1:8:4].T
+
+    @property
+    def angle_of_attack(self):
+        """(n_t,) angle of attack of the leading wheelset [rad]: its yaw from the track's tangent."""
+        return self.states[:, 1].copy()
+
+    @property
+    def frame(self):
+        """(n_t, 4) the frame's (y, psi, ydot, psidot)."""
+        return self.states[:, 8:12]
+
+    def wheelset(self, i) -> SimulationResult:
+        """Wheelset i (0 leading, 1 trailing) as a :class:`~railwear.wheelset.SimulationResult`."""
+        i = int(i)
+        if i not in (0, 1):
+            raise ParameterError(f"wheelset index must be 0 (leading) or 1 (trailing), got {i}")
+        return SimulationResult(V=self.V, t=self.t, states=self.states[:, 4 * i:4 * i + 4],
+                                **{f: getattr(self, f)[i] for f in CONTACT_FIELDS}, status=self.status,
+                                nfev=self.nfev)
