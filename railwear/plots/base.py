@@ -1,4 +1,5 @@
-"""What every figure module shares: figures built without pyplot, and atomic saving.
+"""What every figure module shares: figures built without pyplot, atomic saving, and the axes of a
+study's figures over the distance run.
 
 The figure functions of :mod:`railwear.plots` build :class:`matplotlib.figure.Figure`
 objects directly. They never touch pyplot's global state nor select a backend
@@ -97,3 +98,21 @@ def point_normals(y, z):
     tn = np.hypot(ty, tz)
     return -tz / tn, ty / tn
 
+
+def distance_axis(ax, ylabel=None, grid=True):
+    """x axis: the distance run [km]; optional y label and grid."""
+    ax.set_xlabel("distance run [km]")
+    if ylabel is not None:
+        ax.set_ylabel(ylabel)
+    if grid:
+        ax.grid(alpha=0.3)
+
+
+def no_data(ax, text):
+    """Write ``text`` in the middle of an axis that has nothing to draw."""
+    ax.text(0.5, 0.5, text, ha="center", transform=ax.transAxes)
+
+
+def case_names(r) -> dict:
+    """{case index: name} of a collective's result file (empty without ``[[case]]``)."""
+    return {i: str(c.get("name", f"case {i}")) for i, c in enumerate(r.get("config", {}).get("case", []) or [])}

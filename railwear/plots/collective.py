@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import finish, new_figure
-from .study import _case_names, _distance_axis, _no_data, fig_power_map
+from .base import case_names, distance_axis, finish, new_figure, no_data
+from .maps import fig_power_map
 
 __all__ = ["fig_case_weights", "fig_case_wear", "fig_case_power_maps", "fig_case_contact", "collective_figures"]
 
@@ -30,7 +30,7 @@ def _cases(r):
     """(names, info) of a collective's result; ``names`` one per case."""
     info = r.get("info", {})
     n = np.shape(info.get("case_weight", np.zeros((1, 0))))[-1]
-    names = _case_names(r)
+    names = case_names(r)
     return [names.get(i, f"case {i}") for i in range(n)], info
 
 
@@ -52,7 +52,7 @@ def fig_case_weights(r):
     fig = new_figure((max(6.0, 1.6 * len(names) + 2), 4.5))
     ax = fig.add_subplot()
     if not names:
-        _no_data(ax, "no load cases recorded")
+        no_data(ax, "no load cases recorded")
         return finish(fig)
     x = np.arange(len(names))
     wd = 100 * np.asarray(info["case_weight"][-1], dtype=float)
@@ -98,7 +98,7 @@ def fig_case_wear(r):
     fig = new_figure((12, 4.8))
     a1, a2 = fig.subplots(1, 2)
     if not names or "case_rate" not in info:
-        _no_data(a1, "no load cases recorded")
+        no_data(a1, "no load cases recorded")
         return finish(fig)
     s = np.asarray(r["s"], dtype=float) * 1e3
     contrib = _contributions(r, info)
@@ -176,7 +176,7 @@ def fig_case_contact(r):
     fig = new_figure((12, 4.8))
     a1, a2 = fig.subplots(1, 2)
     if not names:
-        _no_data(a1, "no load cases recorded")
+        no_data(a1, "no load cases recorded")
         return finish(fig)
     d = np.asarray(r["distance"], dtype=float) / 1e3
     lp = np.asarray(info["case_line_power"], dtype=float)
@@ -184,7 +184,7 @@ def fig_case_contact(r):
     for i, n in enumerate(names):
         a1.plot(d, lp[:, i], "o-", ms=3, color=f"C{i}", label=n)
     a1.plot(d, np.sum(ts * lp, axis=1), "ks-", ms=3, label="route (time mean)")
-    _distance_axis(a1, "mean power integrated over the profile [W/m]")
+    distance_axis(a1, "mean power integrated over the profile [W/m]")
     a1.set_title("frictional power of the wheel per load case")
     a1.legend(fontsize=8)
     ym = np.asarray(info.get("case_y_mean", np.full_like(lp, np.nan)), dtype=float)
@@ -197,8 +197,8 @@ def fig_case_contact(r):
                 a2.plot(d, sw[:, wheel], ls, marker="o", ms=3, color=f"C{i}",
                         label=f"{n}, {'left' if wheel == 0 else 'right'} wheel (y {1e3 * np.nanmean(ym[:, i]):+.1f} mm)")
     if not drawn:
-        _no_data(a2, "no contact positions recorded")
-    _distance_axis(a2, "contact position s_wheel on the profile [mm]")
+        no_data(a2, "no contact positions recorded")
+    distance_axis(a2, "contact position s_wheel on the profile [mm]")
     a2.set_title("contact positions at each case's mean lateral shift")
     a2.legend(fontsize=7)
     return finish(fig, suptitle="load collective: power and contact positions per case")

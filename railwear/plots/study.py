@@ -31,29 +31,17 @@ import pathlib
 
 import matplotlib
 import numpy as np
-from matplotlib.colors import LogNorm, Normalize
 
-from .base import figure_axes, finish, new_figure, point_normals, save_figure, spread_indices
+from .base import (case_names, distance_axis, figure_axes, finish, new_figure, no_data, point_normals, save_figure,
+                   spread_indices)
 from .ensemble import attractor_shares_figure
+from .maps import POWER_MAP_LOG_RANGE, fig_power_map, fig_wear_map  # noqa: F401  (study figures; the constant for callers)
 
 __all__ = ["fig_wear_profiles", "fig_power_map", "fig_wear_map", "fig_wear_power", "fig_conicity", "fig_contact_positions",
            "fig_wheel_measures", "fig_steps", "fig_limit_cycles", "study_figures", "plot_results", "DPI"]
 
 #: resolution of the study figures [dots per inch]
 DPI = 120
-
-
-def _distance_axis(ax, ylabel=None, grid=True):
-    """x axis: the distance run [km]; optional y label and grid."""
-    ax.set_xlabel("distance run [km]")
-    if ylabel is not None:
-        ax.set_ylabel(ylabel)
-    if grid:
-        ax.grid(alpha=0.3)
-
-
-def _no_data(ax, text):
-    ax.text(0.5, 0.5, text, ha="center", transform=ax.transAxes)
 
 
 def fig_wear_profiles(r, magnify=None):
@@ -112,67 +100,6 @@ def fig_wear_profiles(r, magnify=None):
     return finish(fig)
 
 
-#: Ratio of the largest to the median of the recorded states' peak power above which
-#: :func:`fig_power_map` draws a logarithmic colour scale.
-POWER_MAP_LOG_RANGE = 30.0
-
-
-def fig_power_map(r, *, ax=None):
-    """Time-mean frictional power density [W/m^2] over distance [km] and arc length [mm].
-
-    The colour scale is clipped at the 99th percentile of the positive values
-    (arrow on the colour bar), so that a few short spikes (contact-point
-    jumps) do not hide the distribution. Where the states' peaks span more than
-    :data:`POWER_MAP_LOG_RANGE` (a wheel that runs in: the early flange contact
-    outshines the later life), the scale is logarithmic over three decades below
-    that clip (less, and zero, in the lowest colour). ``ax``: draw into this axis.
-    """
-    fig, ax, owned = figure_axes(ax, (8, 5))
-    s = r["s"] * 1e3
-    d = r["distance"] / 1e3
-    P = r["power"]
-    if P.size and np.any(np.isfinite(P)) and len(d) >= 2:
-        # cell edges between the recorded distances (each record is the power at that state)
-        de = np.concatenate([[d[0]], 0.5 * (d[1:] + d[:-1]), [d[-1]]])
-        se = np.concatenate([[s[0]], 0.5 * (s[1:] + s[:-1]), [s[-1]]])
-        Pn = np.nan_to_num(P)
-        pos = Pn[Pn > 0]
-        vmax = float(np.percentile(pos, 99.0)) if pos.size else 1.0
-        peaks = Pn.max(axis=1)
-        peaks = peaks[peaks > 0]
-        log = peaks.size >= 2 and peaks.max() > POWER_MAP_LOG_RANGE * np.median(peaks)
-        lo = vmax * 1e-3 if log else 0.0
-        norm = (LogNorm if log else Normalize)(vmin=lo, vmax=vmax)
-        m = ax.pcolormesh(de, se, np.maximum(Pn, lo).T, shading="flat", cmap="inferno", norm=norm)
-        fig.colorbar(m, ax=ax, extend="both" if log else "max",
-                     label=f"mean frictional power density [W/m$^2$] (max {Pn.max():.3g}"
-                           f"{', log scale' if log else ''})")
-    else:
-        _no_data(ax, "no power recorded")
-    _distance_axis(ax, "arc length s on the wheel profile [mm]", grid=False)
-    ax.set_title("power of dissipated energy along the profile over the wheel's life")
-    return finish(fig, owned)
-
-
-def fig_wear_map(r, *, ax=None):
-    """The wheel's wear map: the normal wear depth [mm] over distance [km] and arc length [mm]
-    (the wear of each recorded state; ``ax``: draw into this axis)."""
-    fig, ax, owned = figure_axes(ax, (8, 5))
-    s = r["s"] * 1e3
-    d = r["distance"] / 1e3
-    W = np.asarray(r["w"], float) * 1e3
-    if W.ndim == 2 and len(d) >= 2 and np.nanmax(W) > 0:
-        de = np.concatenate([[d[0]], 0.5 * (d[1:] + d[:-1]), [d[-1]]])
-        se = np.concatenate([[s[0]], 0.5 * (s[1:] + s[:-1]), [s[-1]]])
-        m = ax.pcolormesh(de, se, np.nan_to_num(W).T, shading="flat", cmap="magma_r", vmin=0.0)
-        fig.colorbar(m, ax=ax, label="wear depth [mm]")
-    else:
-        _no_data(ax, "no wear recorded")
-    _distance_axis(ax, "arc length s on the wheel profile [mm]", grid=False)
-    ax.set_title("wheel wear map: wear depth along the profile over the wheel's life")
-    return finish(fig, owned)
-
-
 def _line_power(r):
     """Mean power of each record integrated over the profile's arc length [W/m], (n_rec,) (NaN: none)."""
     P = np.asarray(r["power"], dtype=np.float64)
@@ -223,8 +150,8 @@ def fig_wear_power(r, *, ax=None):
         ax.set_ylim(0.0, 1.08 * float(np.nanmax(lp)) if np.nanmax(lp) > 0 else 1.0)
         ax.legend(fontsize=8, loc="best")
     else:
-        _no_data(ax, "no power recorded")
-    _distance_axis(ax, "mean power integrated over the profile [W/m]")
+        no_data(ax, "no power recorded")
+    distance_axis(ax, "mean power integrated over the profile [W/m]")
     ax.set_title("frictional power of the wheel over its life (time mean per recorded state)")
     return finish(fig, owned)
 
@@ -243,8 +170,8 @@ def fig_conicity(r, *, ax=None):
             amp = SCHEMA["output"]["conicity_amplitude"].default
         ax.set_title(f"equivalent conicity (EN 15302, amplitude {amp:g} mm)")
     else:
-        _no_data(ax, "conicity not recorded by this operator")
-    _distance_axis(ax, "equivalent conicity [-]")
+        no_data(ax, "conicity not recorded by this operator")
+    distance_axis(ax, "equivalent conicity [-]")
     return finish(fig, owned)
 
 
@@ -273,8 +200,8 @@ def fig_contact_positions(r, *, ax=None):
             ax.legend(fontsize=8)
         ax.set_ylabel("contact position s_wheel [mm]")
     else:
-        _no_data(ax, "contact positions not recorded")
-    _distance_axis(ax)
+        no_data(ax, "contact positions not recorded")
+    distance_axis(ax)
     ax.set_title("contact points on the wheel profile over the distance")
     return finish(fig, owned)
 
@@ -306,8 +233,8 @@ def fig_wheel_measures(r):
             ax.plot(d, v * 1e3, "o-", ms=3, gid=key)
             ax.ticklabel_format(axis="y", useOffset=False)
         else:
-            _no_data(ax, "not recorded by this operator")
-        _distance_axis(ax, label)
+            no_data(ax, "not recorded by this operator")
+        distance_axis(ax, label)
         ax.set_title(title, fontsize=10)
     return finish(fig, suptitle="wheel measures (EN 15313) of the worn wheel over the distance run")
 
@@ -329,7 +256,7 @@ def fig_steps(r, *, ax=None):
         rej = int(np.sum(st.get("rejected", 0)))
         ax.set_title(f"{r['config']['integrator']['method']}: {h.size} steps, {rej} rejected, "
                      f"{int(r['n_evals'][-1]) if r['n_evals'].size else 0} operator evaluations")
-    _distance_axis(ax, "step size [km]")
+    distance_axis(ax, "step size [km]")
     return finish(fig, owned)
 
 
@@ -350,13 +277,13 @@ def fig_limit_cycles(r):
     d = np.asarray(r["distance"], dtype=np.float64)
     if ph is None or np.ndim(ph) != 4 or ph.shape[0] == 0 or not np.any(np.isfinite(ph)):
         fig, ax, _ = figure_axes(None, (6, 5))
-        _no_data(ax, "no phase windows recorded (a result of an earlier version, or the synthetic operator)")
+        no_data(ax, "no phase windows recorded (a result of an earlier version, or the synthetic operator)")
         return finish(fig)
     ph = np.asarray(ph, dtype=np.float64)
     att = np.asarray(info.get("member_attractor_code", np.zeros(ph.shape[:2])), dtype=np.float64)
     case = np.asarray(info.get("member_case", np.zeros(ph.shape[:2])), dtype=np.float64)
     cases = sorted({int(c) for c in np.nan_to_num(case[-1])})
-    names = _case_names(r)
+    names = case_names(r)
     n = len(cases)
     ncol = min(n, 3)
     nrow = -(-n // ncol)
@@ -392,11 +319,6 @@ def fig_limit_cycles(r):
         ax.set_visible(False)
     return finish(fig, suptitle="limit cycles of the members (last averaging chunk) on the new and the worn "
                                 "profile")
-
-
-def _case_names(r) -> dict:
-    """{case index: name} of a collective's result file (empty without ``[[case]]``)."""
-    return {i: str(c.get("name", f"case {i}")) for i, c in enumerate(r.get("config", {}).get("case", []) or [])}
 
 
 def study_figures(r) -> dict:
