@@ -27,8 +27,7 @@ import numpy as np
 
 from ..errors import CheckpointError, StepSizeError
 from ..evolution import Evaluation, IntegratorState
-from .reading import _read_base
-from .results import EVALUATION_FIELDS, History, _collect, _state_arrays, append_bytes, write_results
+from .results import EVALUATION_FIELDS, History, _collect, _state_arrays, append_bytes, read_base, write_results
 
 __all__ = ["Checkpoint", "load_checkpoint", "journal_path", "failed_writes", "march", "DISK_FULL"]
 
@@ -109,7 +108,7 @@ def load_checkpoint(path, cfg, *, s=None):
     Raises :class:`CheckpointError` when the file is unreadable, damaged, or
     was written for a different config (digest mismatch).
     """
-    attrs, data = _read_base(path)
+    attrs, data = read_base(path)
     if attrs.get("config_digest") != cfg.digest:
         raise CheckpointError(f"{path} belongs to a different study config (digest mismatch); use the config it "
                               "was written with, or discard it with --overwrite (overwrite=True), or choose "
@@ -337,16 +336,16 @@ def failed_writes(out, ckpt, what, *, done=None, at=_km):
     except OSError as exc:
         if exc.errno is None or isinstance(exc, (TimeoutError, InterruptedError)):
             raise  # not a failed write (an alarm's TimeoutError is an OSError too)
-        from .reading import read_results  # (reading reads checkpoints with this module)
-
         ckpt = pathlib.Path(ckpt)
         reason = DISK_FULL.get(exc.errno, exc.strerror or str(exc))
         fix = "freeing space" if exc.errno in DISK_FULL else "fixing this"
         msg = f"writing {what} into {out} failed: {reason} ({exc})"
         try:
-            r = read_results(ckpt)
+            _, data = read_checkpoint(ckpt, *read_base(ckpt))
+            if "state/distance" not in data:
+                raise CheckpointError(f"{ckpt} holds no integrator state")
             left = (f"the study is computed, its result file {done} is complete" if done else
-                    f"the checkpoint {ckpt.name} is valid, at {at(float(r.state['distance']))}")
+                    f"the checkpoint {ckpt.name} is valid, at {at(float(data['state/distance']))}")
             msg += f"; {left}: resume with --resume (resume=True) after {fix}"
         except CheckpointError:
             msg += f"; no valid checkpoint is left: run again after {fix}"

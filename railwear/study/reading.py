@@ -19,7 +19,8 @@ import numpy as np
 
 from ..errors import CheckpointError, RailwearError
 from ..profiles import WheelMeasures
-from .results import _ROW_INDEX, FORMAT, _checksum
+from .checkpoint import read_checkpoint
+from .results import _ROW_INDEX, read_base
 
 __all__ = ["StudyResults", "read_results", "reference_profiles", "parted_means"]
 
@@ -27,47 +28,9 @@ __all__ = ["StudyResults", "read_results", "reference_profiles", "parted_means"]
 _MEASURES = tuple(k for k, _ in WheelMeasures.NAMES)
 
 
-def _read_base(path):
-    """The HDF5 file alone: ``(attrs, {dataset path: array})``, checksum verified."""
-    import h5py
-
-    path = pathlib.Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"{path} does not exist")
-    try:
-        with h5py.File(path, "r") as f:
-            attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-            data = {}
-
-            def visit(name, obj):
-                if isinstance(obj, h5py.Dataset):
-                    data[name] = obj[()]
-
-            f.visititems(visit)
-    except CheckpointError:
-        raise
-    except Exception as exc:  # h5py raises OSError/KeyError/... on damaged files
-        raise CheckpointError(f"{path} is not a readable railwear result/checkpoint file ({exc}); "
-                              "delete it to start again, or restore it from a backup") from exc
-    if attrs.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not a railwear study file (format={attrs.get('format')!r})")
-    check = attrs.pop("checksum", None)
-    plain = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in attrs.items()}
-    # attrs come back as numpy scalars; normalise like they were written
-    norm = {}
-    for k, v in plain.items():
-        norm[k] = bool(v) if k == "complete" else v
-    if check is None or _checksum(data, norm) != check:
-        raise CheckpointError(f"{path} fails its checksum (damaged or edited); delete it to start again")
-    attrs["checksum"] = check
-    return attrs, data
-
-
 def _read_all(path):
     """``(attrs, data)`` of a result file, or of a checkpoint with its journal records applied."""
-    from .checkpoint import read_checkpoint
-
-    attrs, data = _read_base(path)
+    attrs, data = read_base(path)
     return read_checkpoint(path, attrs, data)
 
 

@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import __version__
+from ..errors import CheckpointError
 from ..evolution import mean_sides
 from .cases import CASE_UNITS
 from .folder import temp_path
@@ -80,7 +81,7 @@ __all__ = ["History", "write_results", "atomic_write_bytes", "atomic_write_text"
 #: names that moved to :mod:`railwear.study.checkpoint` and :mod:`railwear.study.reading` (still readable here)
 _MOVED = {"Checkpoint": "checkpoint", "load_checkpoint": "checkpoint", "journal_path": "checkpoint",
           "read_results": "reading", "reference_profiles": "reading", "parted_means": "reading",
-          "StudyResults": "reading", "_read_base": "reading", "_read_all": "reading", "_checks": "reading"}
+          "StudyResults": "reading", "_read_all": "reading", "_checks": "reading"}
 
 
 def __getattr__(name):
@@ -549,3 +550,40 @@ def write_results(path, hist: History, cfg, *, state=None, complete=False, summa
     raw = buf.getvalue()
     atomic_write_bytes(path, raw)  # temp file + fsync + os.replace: readers see the old or the new file
     return len(raw)
+
+
+def read_base(path):
+    """A result or checkpoint file's HDF5 file alone (a checkpoint's journal not applied): ``(attrs, {dataset
+    path: array})``, its format and checksum verified (:class:`railwear.CheckpointError` otherwise)."""
+    import h5py
+
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path} does not exist")
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+            data = {}
+
+            def visit(name, obj):
+                if isinstance(obj, h5py.Dataset):
+                    data[name] = obj[()]
+
+            f.visititems(visit)
+    except CheckpointError:
+        raise
+    except Exception as exc:  # h5py raises OSError/KeyError/... on damaged files
+        raise CheckpointError(f"{path} is not a readable railwear result/checkpoint file ({exc}); "
+                              "delete it to start again, or restore it from a backup") from exc
+    if attrs.get("format") != FORMAT:
+        raise CheckpointError(f"{path} is not a railwear study file (format={attrs.get('format')!r})")
+    check = attrs.pop("checksum", None)
+    plain = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in attrs.items()}
+    # attrs come back as numpy scalars; normalise like they were written
+    norm = {}
+    for k, v in plain.items():
+        norm[k] = bool(v) if k == "complete" else v
+    if check is None or _checksum(data, norm) != check:
+        raise CheckpointError(f"{path} fails its checksum (damaged or edited); delete it to start again")
+    attrs["checksum"] = check
+    return attrs, data
