@@ -197,6 +197,84 @@ def test_the_uniqueness_check_warns_when_the_means_part(monkeypatch):
         assert op.uniqueness_check(None, own)["uniqueness_ok"] == 0.0
 
 
+def test_the_check_of_an_evaluation_on_other_patches_runs_hertz_fastsim_for_both_rows(monkeypatch):
+    """An evaluation on numerical + exact patches: the check's means run on Hertz + FASTSIM
+    (CHECK_PATCHES), and the evaluation's own mean runs again on them for row 0, so that a
+    systematic difference between the patch chains (here 30 %, far above the tolerance 0.1) is
+    not taken for a second attractor; on Hertz + FASTSIM patches, or with uniqueness_kw naming the
+    patches, the check runs as before (one run, row 0 the evaluation's own mean)."""
+    from railwear.evolution import WearOperator
+    from railwear.evolution import wear_operator as ops
+    from railwear.geometry import TrackSetup
+    from railwear.profiles import s1002, uic60
+    from railwear.wear import EnergyLaw, WearPower
+    from railwear.wheelset import WheelsetParams
+
+    wheel = s1002().resampled(1e-3)
+    s = np.asarray(wheel.s)
+    calls = []
+
+    def fake_mean(model, V, *, initial_state=None, ensemble=None, normal=None, tangential=None, **kw):
+        calls.append({"normal": normal, "tangential": tangential, "ensemble": ensemble})
+        k = 1 if ensemble is None else int(ensemble)
+        gain = 1.3 if (normal, tangential) == ("numerical", "exact") else 1.0   # the chains' systematic difference
+        members = np.array([np.exp(-((s - 0.05) / 0.01) ** 2) * gain] * k)
+        one = {"motion_code": 1.0, "amplitude": 6.5e-3, "flange_fraction": 0.2, "converged": 1.0}
+        info = dict(one) if ensemble is None else {}
+        info.update({f"member_{key}": np.full(k, v) for key, v in one.items()})
+        return WearPower(s=s, power=members.mean(axis=0), history=np.zeros(3), converged=True, t_total=2.0,
+                         n_samples=10, V=V, info=info, members=members)
+
+    monkeypatch.setattr(ops, "mean_wear_power", fake_mean)
+    states = [(0.5e-3, 0, 0, 0), (8e-3, 0, 0, 0)]
+    op = WearOperator(wheel, uic60(), TrackSetup(), WheelsetParams(), 170.0, EnergyLaw(), uniqueness_states=states,
+                      power_kw={"normal": "numerical", "tangential": "exact"})
+    own = fake_mean(None, 170.0, normal="numerical", tangential="exact")
+    calls.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RailwearWarning)
+        out = op.uniqueness_check(None, own)
+    assert out["uniqueness_ok"] == 1.0 and out["uniqueness_spread"] == pytest.approx(0.0, abs=1e-12)
+    assert calls == [{"normal": "hertz", "tangential": "fastsim", "ensemble": 2},
+                     {"normal": "hertz", "tangential": "fastsim", "ensemble": None}]
+    # the evaluation on Hertz + FASTSIM: one run, compared with its own mean
+    op = WearOperator(wheel, uic60(), TrackSetup(), WheelsetParams(), 170.0, EnergyLaw(), uniqueness_states=states)
+    plain = fake_mean(None, 170.0)
+    calls.clear()
+    assert op.uniqueness_check(None, plain)["uniqueness_ok"] == 1.0
+    assert calls == [{"normal": None, "tangential": None, "ensemble": 2}]
+    # uniqueness_kw naming the patches: the check runs them, row 0 is the evaluation's own mean
+    op = WearOperator(wheel, uic60(), TrackSetup(), WheelsetParams(), 170.0, EnergyLaw(), uniqueness_states=states,
+                      power_kw={"normal": "numerical", "tangential": "exact"},
+                      uniqueness_kw={"tol": 0.05, "tangential": "fastsim"})
+    calls.clear()
+    with pytest.warns(RailwearWarning, match="depends on the initial state"):
+        out = op.uniqueness_check(None, own)
+    assert out["uniqueness_spread"] == pytest.approx(0.3 / 1.3) and len(calls) == 1
+
+
+def test_the_motion_does_not_depend_on_the_patches():
+    """What lets the uniqueness check run on the cheapest patches: the patches only post-process
+    the sampled contacts, so the members' motion (amplitude, flange contact, motion class) is the
+    same, to the bit, on Hertz + FASTSIM and on numerical + exact patches (a short window on the
+    default study's model at 170 m/s)."""
+    from railwear.wear import mean_wear_power
+
+    cfg = load_config(None)
+    op = build_operator(cfg)
+    from railwear.geometry import WheelRailGeometry
+
+    geo = WheelRailGeometry(op.wheel, op.rail, op.setup, **op.geometry_kw)
+    model = op.vehicle_model(geo)
+    kw = dict(averaging="fixed", t_transient=0.3, t_chunk=0.05, t_max=0.05, dt_sample=0.01, nx=8, ny=8,
+              initial_state=(3e-3, 0.0, 0.0, 0.0))
+    a = mean_wear_power(model, op.V, **kw)
+    b = mean_wear_power(model, op.V, normal="numerical", tangential="exact", **kw)
+    for k in ("amplitude", "flange_fraction", "motion_code"):
+        assert a.info[k] == b.info[k], k
+    assert a.n_samples == b.n_samples and not np.array_equal(a.power, b.power)
+
+
 # ---------------------------------------------------------------- the runner's record, on the synthetic operator
 
 def synth_cfg(distance=10000.0):

@@ -37,6 +37,13 @@ UNIQUENESS_TOL = 0.1
 #: about two seconds of simulated running per initial state.
 UNIQUENESS_KW = {"tol": 0.05, "t_chunk": 0.25}
 
+#: The patches of the check's means where ``uniqueness_kw`` does not choose them: Hertz's ellipse
+#: with FASTSIM, the cheapest chain. The patches only post-process the sampled contacts (the motion
+#: follows the wheelset's creep law, ``contact_law``), so the attractor a run reaches, which the
+#: check is about, does not depend on them; an evaluation on other patches has its own mean run
+#: again on these for the comparison (row 0 of the check).
+CHECK_PATCHES = {"normal": "hertz", "tangential": "fastsim"}
+
 #: The entries of :func:`railwear.wear.mean_wear_power`'s ``info`` a WearOperator
 #: records per evaluation (``Evaluation.info``), with ``t_total`` and ``converged``.
 MEAN_INFO = ("n_chunks", "rel_change", "motion_code", "amplitude", "flange_fraction")
@@ -401,12 +408,28 @@ class WearOperator(PowerOperator):
         avg = self.power_kw.get("averaging")
         return np.asarray((avg if isinstance(avg, Averaging) else Averaging()).initial_state, dtype=np.float64)
 
+    def _check_patches(self) -> dict:
+        """:data:`CHECK_PATCHES` where the evaluation's own patches are others and ``uniqueness_kw`` does
+        not choose the check's, else ``{}`` (the check runs the evaluation's patches)."""
+        if any(k in self.uniqueness_kw for k in ("normal", "tangential", "solver")):
+            return {}
+        kw = self.power_kw
+        avg = kw.get("averaging") if isinstance(kw.get("averaging"), Averaging) else Averaging()
+        own = {"normal": kw.get("normal") or avg.normal,
+               "tangential": kw.get("tangential") or kw.get("solver") or avg.tangential}
+        return {} if own == CHECK_PATCHES else dict(CHECK_PATCHES)
+
     def uniqueness_check(self, model, wp, *, where="", V=None, run_kw=None) -> dict:
         """Means from the other initial states, compared with ``wp`` (the evaluation's own mean).
 
         Runs :func:`railwear.wear.mean_wear_power` on ``model`` from each of
         ``uniqueness_states`` (the options of ``power_kw``, replaced by
-        ``uniqueness_kw``; an unconverged mean is recorded, not raised) and
+        ``uniqueness_kw``; an unconverged mean is recorded, not raised), on
+        Hertz patches with FASTSIM (:data:`CHECK_PATCHES`) unless ``uniqueness_kw``
+        chooses others: where the evaluation's patches differ (``normal =
+        "numerical"``, ``tangential = "exact"``), its own mean is run again on
+        these for row 0, so that the check compares means on the same patches
+        at the cost of the cheapest chain, and
         gives a :class:`railwear.RailwearWarning` when a mean lies farther
         than ``uniqueness_tol`` (relative L2) from ``wp`` or its amplitude
         differs by more than that: the wheelset has more than one attractor
@@ -434,9 +457,18 @@ class WearOperator(PowerOperator):
         kw["ensemble"] = len(self.uniqueness_states)
         kw.update(run_kw or {})
         V = self.V if V is None else float(V)
+        swap = self._check_patches()
+        kw.update(swap)
+        if swap:
+            kw.pop("solver", None)
         # the check's states as one ensemble (one batched run on the batch engine); each member
         # converges on its own, as a separate run would
         chk = mean_wear_power(model, V, initial_state=self.uniqueness_states, **kw)
+        if swap:  # the evaluation's own mean again, on the check's patches (CHECK_PATCHES), for row 0
+            own = {k: v for k, v in self.power_kw.items() if k != "solver"}
+            own.update(run_kw or {})
+            own.update(swap, raise_on_failure=False)
+            wp = mean_wear_power(model, V, **own)
         ci = chk.info
         P0 = np.asarray(wp.power, dtype=np.float64)
         Ps = [P0] + list(np.asarray(chk.members, dtype=np.float64))
