@@ -35,12 +35,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._timing import timed
 from ..errors import ConvergenceError, ParameterError
 from ..track import Irregularities
 from ..wear import ATTRACTORS, Averaging, mean_wear_power, mean_wear_powers
 from .sides import mean_sides
 from ..wheelset import GRAVITY, Curve, check_speed
-from .operators import Evaluation, timed
+from .operators import Evaluation
 from .wear_operator import MEMBER_INFO, WearOperator, phase_window
 
 __all__ = ["LoadCase", "CollectiveOperator", "balanced_superelevation", "BALANCED_CANT_LIMIT", "CASE_INFO",

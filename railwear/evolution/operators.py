@@ -19,15 +19,13 @@ diagnostics (equivalent conicity, contact positions).
 
 from __future__ import annotations
 
-import contextlib
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import ConvergenceError, ParameterError
 
-__all__ = ["Evaluation", "PowerOperator", "as_operator", "checked_rate", "timed"]
+__all__ = ["Evaluation", "PowerOperator", "as_operator", "checked_rate"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,14 +151,3 @@ class PowerOperator:
 
     def __call__(self, d, w):
         return self.evaluate(d, w).rate
-
-
-@contextlib.contextmanager
-def timed(timings: dict, stage: str):
-    """Add the wall time [s] of the ``with`` block to ``timings[stage]`` (the operators' time per stage,
-    which a study writes to ``timings.json``), also when the block raises."""
-    t0 = time.perf_counter()
-    try:
-        yield
-    finally:
-        timings[stage] += time.perf_counter() - t0

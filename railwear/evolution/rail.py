@@ -31,13 +31,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._timing import timed
 from ..errors import ParameterError, ProfileError
 from ..geometry import WheelRailGeometry
 from ..wear import EnergyLaw, WearLaw, rail_wear_per_passage
 from ..wheelset import GRAVITY, WheelsetModel
 from .drive import integrate
 from .integrators import PASSAGES
-from .operators import Evaluation, timed
+from .operators import Evaluation
 from .wear_operator import GEOMETRY_OPTIONS, MODEL_OPTIONS, POWER_OPTIONS, _options
 
 __all__ = ["RailMeasures", "rail_measures", "RailWearOperator", "RailStudyResult", "run_rail_study",

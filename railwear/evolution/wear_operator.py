@@ -9,12 +9,14 @@ import warnings
 
 import numpy as np
 
+from .._timing import timed
 from ..errors import ParameterError, RailwearWarning
 from ..geometry import WheelRailGeometry, equivalent_conicity
 from ..profiles import WheelMeasures, wheel_measures
 from ..wear import Averaging, mean_wear_power
+from ..wear.averaging import _averaging
 from ..wheelset import BogieModel, BogieParams, WheelsetModel
-from .operators import PowerOperator, timed
+from .operators import PowerOperator
 from .sides import check_wheels, mean_sides, side_measures, side_power, split_sides, worn_sides
 
 __all__ = ["WearOperator", "GEOMETRY_OPTIONS", "MODEL_OPTIONS", "POWER_OPTIONS", "UNIQUENESS_STATES",
@@ -414,9 +416,10 @@ class WearOperator(PowerOperator):
         if any(k in self.uniqueness_kw for k in ("normal", "tangential", "solver")):
             return {}
         kw = self.power_kw
-        avg = kw.get("averaging") if isinstance(kw.get("averaging"), Averaging) else Averaging()
-        own = {"normal": kw.get("normal") or avg.normal,
-               "tangential": kw.get("tangential") or kw.get("solver") or avg.tangential}
+        with warnings.catch_warnings():   # a deprecated solver= warns in the evaluation's own runs
+            warnings.simplefilter("ignore", RailwearWarning)
+            avg = _averaging(kw.get("averaging"), **{k: kw.get(k) for k in ("normal", "tangential", "solver")})
+        own = {"normal": avg.normal, "tangential": avg.tangential}
         return {} if own == CHECK_PATCHES else dict(CHECK_PATCHES)
 
     def uniqueness_check(self, model, wp, *, where="", V=None, run_kw=None) -> dict:

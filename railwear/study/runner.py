@@ -46,6 +46,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .._timing import timed
 from ..errors import CheckpointError, ConfigError, ConvergenceError, RailwearWarning, StepSizeError
 from ..evolution import cell_weights, mean_sides, worn_volume
 from .build import build_integrator, build_operator
@@ -471,16 +472,12 @@ def _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_h
         bar = tqdm(total=D / 1e3, unit="km", desc="wear study", initial=state.distance / 1e3, file=sys.stderr,
                    mininterval=1.0,
                    bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} km [{elapsed}<{remaining}{postfix}]")
-    t_eval = 0.0
+    spent = {"steps": 0.0}   # wall time [s] in the operator's evaluations and the integrator's steps
 
-    def timed(fn):
+    def in_steps(fn):
         def run(*args):
-            nonlocal t_eval
-            t0 = time.perf_counter()
-            try:
+            with timed(spent, "steps"):
                 return fn(*args)
-            finally:
-                t_eval += time.perf_counter() - t0
         return run
 
     def after(step):
@@ -493,14 +490,14 @@ def _run_locked(cfg, out, resume, overwrite, device, progress, operator, bound_h
 
     try:
         state = march(state, D, hist=hist, checkpoint=checkpoint, disk=disk, what="the checkpoint",
-                      first=timed(lambda st: rec.ensure_f0(integ, st)),
-                      step=timed(lambda st, end: rec.step(integ, st, end)), after=after)
+                      first=in_steps(lambda st: rec.ensure_f0(integ, st)),
+                      step=in_steps(lambda st, end: rec.step(integ, st, end)), after=after)
     finally:
         if bar is not None:
             bar.close()
     summary = _summary(hist, state, cfg, op)
     wall = time.perf_counter() - t_start
-    timings = {"wall_total_s": wall, "operator_and_steps_s": t_eval}
+    timings = {"wall_total_s": wall, "operator_and_steps_s": spent["steps"]}
     timings.update({f"{k}_s": v for k, v in getattr(op, "timings", {}).items()})
     timings["n_evals_this_run"] = int(getattr(op, "n_evals", 0))
     with disk("the result file"):

@@ -5,10 +5,9 @@ time means."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
+from .._timing import timed
 from ..wheelset import classify_motion
 from .sampling import _FIELDS, FLANGE_ANGLE, _patch_power, _stepper, sample_times
 
@@ -117,9 +116,8 @@ def run_chunks(transient, chunk, Q, members, sums, *, t_transient, t_chunk, dt_s
     the group's members after each chunk it ran), loaded samples per member (K,))."""
     K = Q.shape[0]
     group = np.zeros(K, dtype=int) if group is None else np.asarray(group, dtype=int)
-    tic = time.perf_counter()
-    q = transient(Q, t_transient) if t_transient > 0 else Q.copy()
-    timings["ode"] += time.perf_counter() - tic
+    with timed(timings, "ode"):
+        q = transient(Q, t_transient) if t_transient > 0 else Q.copy()
     active = np.arange(K)
     hists = [[] for _ in range(n_groups)]
     n_patch = np.zeros(K, dtype=int)
@@ -128,9 +126,8 @@ def run_chunks(transient, chunk, Q, members, sums, *, t_transient, t_chunk, dt_s
         tc = min(t_chunk, t_max - t_done)
         t_out, k_smp = sample_times(tc, dt_sample, k_smp)
         n_out = t_out.size
-        tic = time.perf_counter()
-        smp, q_end = chunk(q[active], t_out, active)
-        timings["ode"] += time.perf_counter() - tic
+        with timed(timings, "ode"):
+            smp, q_end = chunk(q[active], t_out, active)
         q[active] = q_end
         smp = {k: v[:, 1:] for k, v in smp.items()}      # the first sample is the previous chunk's last
         cuts = np.array([members[i].cut(smp["states"][j, :, 0]) for j, i in enumerate(active)])
